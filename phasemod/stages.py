@@ -276,28 +276,38 @@ def detect_batch(
     return (*(_stack(outputs[name]) for name in names), status)
 
 
-def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> list:
-    """Per-target detection-limit and completeness figures (PNG) into ``outdir``."""
+def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataFrame:
+    """Per-target detection-limit and completeness figures (PNG) into ``outdir``.
+
+    Each target is one timed :func:`~phasemod.batch.run_stage` step, so a
+    figure that cannot be drawn is a ``failed`` row of the returned status
+    table (stage ``figures``) and never costs the batch its catalogue rows.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Status rows (:data:`phasemod.batch.STATUS_COLUMNS`), one per target.
+    """
     from pathlib import Path
 
     from phasemod import plots
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for target in sorted(set(limits["target"]) if len(limits) else ()):
+
+    def one(target):
         lim = _rows(limits, target)
-        written.append(outdir / f"{target}_limits.png")
-        plots.plot_detection_limit(lim, written[-1], target=target)
+        plots.plot_detection_limit(lim, outdir / f"{target}_limits.png", target=target)
         c = _rows(cells, target) if len(cells) else cells
         if len(c):
-            written.append(outdir / f"{target}_completeness.png")
-            plots.plot_completeness(c, written[-1], target=target, limits=lim)
-    return written
+            plots.plot_completeness(c, outdir / f"{target}_completeness.png", target=target, limits=lim)
+
+    _, status = run_stage(sorted(set(limits["target"])) if len(limits) else [], "figures", one)
+    return status
 
 
 def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFrame, config: dict, m1=None,
-              chains_dir=None, rv_paths=None, pulsators=None):
+              chains_dir=None, rv_paths=None, pulsators=None, figures_dir=None):
     """MCMC orbits of the batch's detected binaries (phasemod.fit.fit_orbit / fit_joint, phasemod.pb2).
 
     Only targets whose detection status is ``binary`` (and, with
@@ -330,6 +340,11 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
         Per-target primary masses [Msun].
     chains_dir : path, optional
         Where each fit's chains go (``{target}.npz``).
+    figures_dir : path, optional
+        Where each fit's orbit figure goes (``{target}_orbit.png``: delays and
+        measured or predicted RVs against time and orbital phase,
+        :func:`phasemod.plots.plot_orbit_rv`).  A figure that fails is logged
+        and does not fail the fit.
     rv_paths : dict, optional
         ``{target: {"rv_path": path or None, "rv2_path": path or None}}``.
     pulsators : dict, optional
@@ -355,8 +370,9 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     m1 = m1 or {}
     rv_paths = rv_paths or {}
     pulsators = pulsators or {}
-    if chains_dir is not None:
-        Path(chains_dir).mkdir(parents=True, exist_ok=True)
+    for folder in (chains_dir, figures_dir):
+        if folder is not None:
+            Path(folder).mkdir(parents=True, exist_ok=True)
     to_fit = status.loc[status["status"].isin(wanted), "target"]
 
     def _path(value):
@@ -395,6 +411,8 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
             result = fit.fit_orbit(d, **common, **opts)
         if chains_dir is not None:
             fit.save_chains(result, Path(chains_dir) / f"{target}.npz")
+        if figures_dir is not None:
+            _orbit_figure(result, Path(figures_dir) / f"{target}_orbit.png", target)
         row = result.row()
         det = target_row(detections, target)
         row.update(snr=det.get("snr", np.nan), detection=status.loc[status["target"] == target, "status"].iloc[0])
@@ -413,6 +431,17 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
         if r.status != "ok":
             status.loc[k, ["status", "reason"]] = ["failed", r.reason]
     return _stack(results), status
+
+
+def _orbit_figure(result, path, target):
+    """Draw the orbit figure of a fit; a plotting error is logged, never fatal to the fit."""
+    from phasemod import plots
+    from phasemod.batch import log
+
+    try:
+        plots.plot_orbit_rv(result, path, title=target)
+    except Exception as exc:  # noqa: BLE001 - a figure must not cost the catalogue row
+        log.warning("%s: orbit figure not drawn (%s: %s)", target, type(exc).__name__, exc)
 
 
 def star_time_delays(time, flux, max_modes=10, segment_length=10.0, **options):

@@ -11,6 +11,7 @@ rule detect:
         completeness=batch_path("completeness.parquet"),
         injections=batch_path("injections.parquet"),
         status=batch_path("status_detect.parquet"),
+        figure_status=batch_path("status_figures.parquet"),
         figures=report(
             directory(f"{RESULTS}/figures/batches/{{batch}}"),
             patterns=["{name}.png"],

@@ -14,6 +14,12 @@ rule fit:
         candidates=batch_path("candidates.parquet"),
         status=batch_path("status_fit.parquet"),
         chains=directory(f"{RESULTS}/chains/{{batch}}"),
+        figures=report(
+            directory(f"{RESULTS}/figures/orbits/{{batch}}"),
+            patterns=["{name}.png"],
+            caption="../report/orbits.rst",
+            category="Orbits",
+        ),
     log:
         f"{RESULTS}/logs/fit/{{batch}}.log",
     benchmark:

@@ -24,6 +24,7 @@ candidates, status = stages.fit_batch(
     config,
     m1=m1,
     chains_dir=sm.output.chains,
+    figures_dir=sm.output.figures,
     rv_paths=rv_paths,
     pulsators=pulsators,
 )

@@ -71,6 +71,11 @@ def test_every_target_gets_exactly_one_row_with_a_reason(survey):
     assert set(cells["target"]) == {"sim_binary", "textstar", "sim_single"}
     assert (results / "figures" / "survey_limits.png").stat().st_size > 0
     assert (results / "figures" / "batches" / "0000" / "sim_binary_limits.png").exists()
+    # every fitted binary gets its orbit figure (delays and predicted RVs against time and phase)
+    for binary in ("sim_binary", "textstar"):
+        assert (results / "figures" / "orbits" / "0000" / f"{binary}_orbit.png").stat().st_size > 0
+    figs = pd.concat([read_table(f) for f in (results / "batches").glob("*/status_figures.parquet")])
+    assert set(figs["target"]) == {"sim_binary", "textstar", "sim_single"} and (figs["status"] == "ok").all()
     for bad, words in [("garbage", "garbage.txt"), ("missing", "nowhere.txt"), ("too_short", "span"), ("bad_source", "telescope")]:
         assert cat.loc[bad, "status"] == "failed"
         assert words in cat.loc[bad, "reason"], cat.loc[bad, "reason"]
