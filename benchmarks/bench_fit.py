@@ -62,9 +62,82 @@ def rate(func, seconds=1.0):
 
 
 # --------------------------------------------------------------------------
-def bench_speed(out: Path, n_fits=5):
+def compare_samplers(data: DelayData, seed: int = 0, porb_range=(20.0, 6000.0)) -> dict:
+    """phasemod's Metropolis-Hastings against emcee on the same log-probability of ``data``.
+
+    The log-probability is the orbit fit's marginalised 5-parameter posterior
+    (no jitter); both samplers start from the fit's analytic start.  Returns
+    steps per second, autocorrelation times (``emcee.autocorr.integrated_time``
+    for both), effective samples per second of production and in total, and
+    the difference of the two posterior medians in posterior standard
+    deviations (they must agree).  ``porb_range`` [d] bounds the period.
+    """
     import emcee
 
+    res = {}
+    # same log-probability for both samplers: the fit's marginalised 5-parameter posterior
+    prob = fit._Problem(data, porb_range[0], porb_range[1], 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
+    best, _, _ = fit.initial_orbit(data, prob)
+    q = best["q"]
+    centre = np.array([np.log(q[0]), np.log(q[1]), q[2], q[3], q[4]])
+    cov = fit._start_covariance(best, prob)
+
+    def logp(x):
+        return prob.log_prob(x)[0]
+
+    res["logpost_batch4_per_s"] = rate(lambda: logp(np.tile(centre, (4, 1))))
+
+    # Metropolis-Hastings (phasemod.mcmc): burn-in + production, timed separately
+    rng = target_rng(seed, "speed", "mh")
+    x0 = fit._dispersed_starts(centre, cov, prob, 4, rng)
+    t = time.perf_counter()
+    mh = mcmc.sample(logp, x0, cov, rng, n_steps=10000, n_burn=2000, max_steps=10000)
+    mh_total = time.perf_counter() - t
+    n_prod = mh.chains.shape[1]
+    t = time.perf_counter()
+    mcmc.metropolis_hastings(logp, mh.chains[:, -1], mh.proposal_cov, 2000, rng)
+    mh_step_time = (time.perf_counter() - t) / 2000
+    res["mh_steps_per_s_4chains"] = 1.0 / mh_step_time
+    res["mh_chain_steps_per_s"] = 4.0 / mh_step_time
+    tau_mh = emcee.autocorr.integrated_time(np.swapaxes(mh.chains, 0, 1), quiet=True)
+    ess_mh = 4 * n_prod / np.max(tau_mh)
+    res["mh_tau"] = tau_mh.round(1).tolist()
+    res["mh_ess"] = float(ess_mh)
+    res["mh_ess_bulk_min_phasemod"] = float(np.min(mh.ess_bulk))
+    res["mh_ess_per_s_production"] = float(ess_mh / (n_prod * mh_step_time))
+    res["mh_ess_per_s_total"] = float(ess_mh / mh_total)
+
+    # emcee on the same log-probability, vectorised like ours
+    n_walkers, n_burn, n_run = 32, 1000, 3000
+    rng = target_rng(seed, "speed", "emcee")
+    start = centre + 1e-3 * rng.standard_normal((n_walkers, centre.size)) * np.sqrt(np.diag(cov))
+    sampler = emcee.EnsembleSampler(n_walkers, centre.size, logp, vectorize=True)
+    t = time.perf_counter()
+    state = sampler.run_mcmc(start, n_burn, progress=False)
+    sampler.reset()
+    t_prod = time.perf_counter()
+    sampler.run_mcmc(state, n_run, progress=False)
+    em_total, em_prod = time.perf_counter() - t, time.perf_counter() - t_prod
+    chain = sampler.get_chain()
+    tau_em = emcee.autocorr.integrated_time(chain, quiet=True)
+    ess_em = n_walkers * n_run / np.max(tau_em)
+    res["emcee_walkers"] = n_walkers
+    res["emcee_steps_per_s"] = n_run / em_prod
+    res["emcee_tau"] = tau_em.round(1).tolist()
+    res["emcee_ess"] = float(ess_em)
+    res["emcee_ess_bulk_min_phasemod"] = float(min(mcmc.ess_bulk(chain[:, :, j].T)
+                                                   for j in range(centre.size)))
+    res["emcee_ess_per_s_production"] = float(ess_em / em_prod)
+    res["emcee_ess_per_s_total"] = float(ess_em / em_total)
+    res["emcee_acceptance"] = float(np.mean(sampler.acceptance_fraction))
+    # the two samplers must agree on the posterior
+    flat_em, flat_mh = chain.reshape(-1, centre.size), mh.flat()
+    res["posterior_median_difference_in_sd"] = (
+        (np.median(flat_em, axis=0) - np.median(flat_mh, axis=0)) / flat_mh.std(axis=0)).round(3).tolist()
+    return res
+
+
+def bench_speed(out: Path, n_fits=5):
     table, _ = delay_curve(200.0, 150.0, 0.4, 2.0, 0.3, sigma=8.0, seed=1)
     data = DelayData.from_table(table)
     res = {}
@@ -93,65 +166,7 @@ def bench_speed(out: Path, n_fits=5):
     res["fits_converged"] = int(sum(c for _, c, _ in times))
     res["production_steps_per_chain"] = [n for _, _, n in times]
 
-    # same log-probability for both samplers: the fit's marginalised 5-parameter posterior
-    prob = fit._Problem(data, 20.0, 6000.0, 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
-    best, _, _ = fit.initial_orbit(data, prob)
-    q = best["q"]
-    centre = np.array([np.log(q[0]), np.log(q[1]), q[2], q[3], q[4]])
-    cov = fit._start_covariance(best, prob)
-
-    def logp(x):
-        return prob.log_prob(x)[0]
-
-    res["logpost_batch4_per_s"] = rate(lambda: logp(np.tile(centre, (4, 1))))
-
-    # Metropolis-Hastings (phasemod.mcmc): burn-in + production, timed separately
-    rng = target_rng(0, "speed", "mh")
-    x0 = fit._dispersed_starts(centre, cov, prob, 4, rng)
-    t = time.perf_counter()
-    mh = mcmc.sample(logp, x0, cov, rng, n_steps=10000, n_burn=2000, max_steps=10000)
-    mh_total = time.perf_counter() - t
-    n_prod = mh.chains.shape[1]
-    t = time.perf_counter()
-    mcmc.metropolis_hastings(logp, mh.chains[:, -1], mh.proposal_cov, 2000, rng)
-    mh_step_time = (time.perf_counter() - t) / 2000
-    res["mh_steps_per_s_4chains"] = 1.0 / mh_step_time
-    res["mh_chain_steps_per_s"] = 4.0 / mh_step_time
-    tau_mh = emcee.autocorr.integrated_time(np.swapaxes(mh.chains, 0, 1), quiet=True)
-    ess_mh = 4 * n_prod / np.max(tau_mh)
-    res["mh_tau"] = tau_mh.round(1).tolist()
-    res["mh_ess"] = float(ess_mh)
-    res["mh_ess_bulk_min_phasemod"] = float(np.min(mh.ess_bulk))
-    res["mh_ess_per_s_production"] = float(ess_mh / (n_prod * mh_step_time))
-    res["mh_ess_per_s_total"] = float(ess_mh / mh_total)
-
-    # emcee on the same log-probability, vectorised like ours
-    n_walkers, n_burn, n_run = 32, 1000, 3000
-    rng = target_rng(0, "speed", "emcee")
-    start = centre + 1e-3 * rng.standard_normal((n_walkers, centre.size)) * np.sqrt(np.diag(cov))
-    sampler = emcee.EnsembleSampler(n_walkers, centre.size, logp, vectorize=True)
-    t = time.perf_counter()
-    state = sampler.run_mcmc(start, n_burn, progress=False)
-    sampler.reset()
-    t_prod = time.perf_counter()
-    sampler.run_mcmc(state, n_run, progress=False)
-    em_total, em_prod = time.perf_counter() - t, time.perf_counter() - t_prod
-    chain = sampler.get_chain()
-    tau_em = emcee.autocorr.integrated_time(chain, quiet=True)
-    ess_em = n_walkers * n_run / np.max(tau_em)
-    res["emcee_walkers"] = n_walkers
-    res["emcee_steps_per_s"] = n_run / em_prod
-    res["emcee_tau"] = tau_em.round(1).tolist()
-    res["emcee_ess"] = float(ess_em)
-    res["emcee_ess_bulk_min_phasemod"] = float(min(mcmc.ess_bulk(chain[:, :, j].T)
-                                                   for j in range(centre.size)))
-    res["emcee_ess_per_s_production"] = float(ess_em / em_prod)
-    res["emcee_ess_per_s_total"] = float(ess_em / em_total)
-    res["emcee_acceptance"] = float(np.mean(sampler.acceptance_fraction))
-    # the two samplers must agree on the posterior
-    flat_em, flat_mh = chain.reshape(-1, centre.size), mh.flat()
-    res["posterior_median_difference_in_sd"] = (
-        (np.median(flat_em, axis=0) - np.median(flat_mh, axis=0)) / flat_mh.std(axis=0)).round(3).tolist()
+    res.update(compare_samplers(data))
     res["first_fit_seconds_incl_compile"] = first.seconds
     _dump(out, "speed", res)
     return res

@@ -62,6 +62,32 @@ def best_time(func, repeat: int) -> float:
     return best
 
 
+def compare_on(t: np.ndarray, y: np.ndarray, repeat: int = 3, subset: int = 500, seed: int = 0) -> dict:
+    """phasemod's spectrum against astropy LombScargle on one light curve, 0-50 c/d at 10x.
+
+    For the survey benchmark, which hands in one of its own stars.  Returns
+    seconds (best of ``repeat``) for ``amplitude_spectrum`` on 1 thread and
+    astropy's default and 'fast' methods on the same grid, their ratios, the
+    largest NUFFT error against the direct DFT on ``subset`` random grid
+    frequencies (in units of the highest peak), and whether the three agree
+    on the highest peak.
+    """
+    freq = frequency_grid(t, 0.0, 50.0, oversample=10)
+    _, amp = amplitude_spectrum(t, y, 0.0, 50.0, oversample=10, nthreads=1)
+    ls = LombScargle(t, y, fit_mean=False, center_data=True, normalization="psd")
+    out = {"n_points": int(t.size), "n_frequencies": int(freq.size),
+           "phasemod_s": best_time(lambda: amplitude_spectrum(t, y, 0.0, 50.0, nthreads=1), repeat),
+           "astropy_default_s": best_time(lambda: ls.power(freq), repeat),
+           "astropy_fast_s": best_time(lambda: ls.power(freq, method="fast"), repeat)}
+    out["astropy_default_over_phasemod"] = out["astropy_default_s"] / out["phasemod_s"]
+    out["astropy_fast_over_phasemod"] = out["astropy_fast_s"] / out["phasemod_s"]
+    pick = np.random.default_rng(seed).choice(freq.size, subset, replace=False)
+    out["nufft_max_error_over_peak"] = float(np.max(np.abs(amp[pick] - amplitude_at(t, y, freq[pick]))) / amp.max())
+    out["highest_peak_agrees"] = bool(int(np.argmax(amp)) == int(np.argmax(ls.power(freq, method="fast")))
+                                      == int(np.argmax(ls.power(freq))))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

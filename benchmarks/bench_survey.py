@@ -14,14 +14,28 @@ targets / results / batch size overridden.  Measured:
 * workflow overhead: job wall time minus the science inside it, per star and
   as a fraction of the job wall time;
 * peak memory per job (benchmark ``max_rss``) and of the scheduler process
-  (its ``VmHWM`` from /proc, sampled until it exits).
+  (its ``VmHWM`` from /proc, sampled until it exits);
+* progress: when each batch's last stage finished (targets done against wall
+  time, ``survey_<N>_progress.csv``), i.e. cost against number of targets;
+* side by side, after the survey in the same run (``--side-by-side``): the
+  spectrum of one of the survey's own light curves with phasemod and with
+  astropy LombScargle, and phasemod's sampler against emcee on the orbit
+  likelihood of one of the survey's own fitted binaries (effective samples
+  per second), via ``bench_spectrum.compare_on`` and
+  ``bench_fit.compare_samplers``.
+
+Figures spent drawing per-target PNGs are measured as their own stage
+(``status_figures``: the detect jobs draw them) and count as science, not as
+workflow overhead.
 
 Run (N = 150 takes ~10 min on 2 cores; the issue's target is N = 2000 in < 2 h)::
 
     python benchmarks/bench_survey.py --n 150 --cores 2 --out docs/performance
     python benchmarks/bench_survey.py --n 2000 --cores 2 --batch-size 25 --out docs/performance
 
-``--analyse-only`` re-reads a finished results folder without running.
+``--analyse-only`` re-reads a finished results folder without running;
+``--summarise`` collects every ``survey_<N>.json`` in ``--out`` into
+``survey_cost_vs_n.csv`` and ``survey_cost.png``.
 """
 
 from __future__ import annotations
@@ -41,6 +55,7 @@ import pandas as pd
 from phasemod.seeding import target_rng
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_spectrum, bench_fit
 STAGES = ["ingest", "filter", "frequencies", "timedelays", "detect", "fit"]
 
 
@@ -81,6 +96,7 @@ def run_survey(targets_csv: Path, results: Path, cores: int, batch_size: int) ->
     cmd = [sys.executable, "-m", "snakemake", "all", "--cores", str(cores), "--config",
            f"targets={targets_csv}", f"results={results}", f"batch_size={batch_size}"]
     log = open(results / "bench_snakemake.log", "w")
+    epoch = time.time()
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
     hwm = 0.0
@@ -93,7 +109,44 @@ def run_survey(targets_csv: Path, results: Path, cores: int, batch_size: int) ->
     log.close()
     if proc.returncode != 0:
         raise SystemExit(f"bench_survey: snakemake failed (exit {proc.returncode}); see {log.name}")
-    return {"wall_s": wall, "scheduler_peak_rss_mb": hwm, "command": " ".join(cmd)}
+    return {"wall_s": wall, "scheduler_peak_rss_mb": hwm, "command": " ".join(cmd), "start_epoch": epoch,
+            "load_average_after": os.getloadavg()}
+
+
+def progress(results: Path, start_epoch: float) -> pd.DataFrame:
+    """Targets finished against wall time: one row per batch, by when its fit stage wrote its status."""
+    rows = []
+    for f in (results / "batches").glob("*/status_fit.parquet"):
+        rows.append({"batch": f.parent.name, "finished_s": f.stat().st_mtime - start_epoch,
+                     "n": len(pd.read_parquet(f, columns=["target"]))})
+    out = pd.DataFrame(rows).sort_values("finished_s", ignore_index=True)
+    out["targets_done"] = out["n"].cumsum()
+    return out
+
+
+def side_by_side(results: Path, seed: int = 0) -> dict:
+    """Spectrum and sampler comparisons on one light curve and one fitted binary of this survey."""
+    import bench_fit
+    import bench_spectrum
+
+    from phasemod.fit import load_chains
+    from phasemod.likelihood import DelayData
+
+    lc = pd.read_parquet(sorted((results / "batches").glob("*/filtered.parquet"))[0])
+    star = lc["target"].iloc[0]
+    lc = lc[lc["target"] == star]
+    out = {"spectrum_target": star,
+           "spectrum": bench_spectrum.compare_on(lc["time"].to_numpy(), lc["flux"].to_numpy())}
+    cands = pd.read_parquet(results / "catalogue" / "candidates.parquet")
+    cands = cands[cands["converged"].astype(bool)] if "converged" in cands and cands["converged"].any() else cands
+    if len(cands):
+        target = cands.sort_values("target")["target"].iloc[0]
+        ch = load_chains(next((results / "chains").glob(f"*/{target}.npz")))
+        data = DelayData(ch["time"], ch["tau"], ch["tau_err"], ch["segment_length"], ch["t_ref"])
+        seg = float(np.median(data.segment_length))
+        out["sampler_target"] = target
+        out["sampler"] = bench_fit.compare_samplers(data, seed, porb_range=(max(2 * seg, 1.0), 4 * data.span))
+    return out
 
 
 def analyse(results: Path) -> tuple[pd.DataFrame, dict]:
@@ -104,8 +157,11 @@ def analyse(results: Path) -> tuple[pd.DataFrame, dict]:
             b = pd.read_csv(bench, sep="\t").iloc[0]
             status = pd.read_parquet(results / "batches" / bench.stem / f"status_{stage}.parquet")
             science = float(status.loc[status["stage"] == stage, "seconds"].sum())
+            figures = results / "batches" / bench.stem / "status_figures.parquet"
+            drawing = float(pd.read_parquet(figures)["seconds"].sum()) if stage == "detect" and figures.exists() else 0.0
             rows.append({"stage": stage, "batch": bench.stem, "wall": float(b["s"]), "cpu": float(b["cpu_time"]),
-                         "max_rss": float(b["max_rss"]), "science": science, "n": len(status)})
+                         "max_rss": float(b["max_rss"]), "science": science + drawing, "figures": drawing,
+                         "n": len(status)})
     jobs = pd.DataFrame(rows)
     n = int(jobs[jobs["stage"] == "ingest"]["n"].sum())
     table = jobs.groupby("stage", sort=False).agg(jobs=("wall", "size"), wall=("wall", "sum"), cpu=("cpu", "sum"),
@@ -125,10 +181,45 @@ def analyse(results: Path) -> tuple[pd.DataFrame, dict]:
     totals = {"n_stars": n, "job_wall_s": float(table["wall"].sum()), "cpu_s": float(table["cpu"].sum()),
               "science_s": float(jobs["science"].sum()),
               "overhead_s": float(jobs["wall"].sum() - jobs["science"].sum()),
+              "figures_s": float(jobs["figures"].sum()),
               "max_job_rss_mb": float(table["max_rss_mb"].max()),
               "status_counts": cat["status"].value_counts().to_dict()}
     totals["overhead_fraction_of_job_wall"] = totals["overhead_s"] / float(jobs["wall"].sum())
     return table, totals
+
+
+def summarise(out: Path) -> pd.DataFrame:
+    """Cost against number of targets from every ``survey_<N>.json`` in ``out`` (table and figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [json.loads(f.read_text()) for f in sorted(out.glob("survey_*.json")) if f.stem[7:].isdigit()]
+    table = pd.DataFrame([{"n_stars": r["n_stars"], "wall_s": r.get("wall_s", np.nan),
+                           "wall_per_star_s": r.get("wall_per_star_s", np.nan),
+                           "science_per_star_s": r["science_s"] / r["n_stars"],
+                           "overhead_fraction": r["overhead_fraction_of_job_wall"], "batch_size": r.get("batch_size"),
+                           "date": r.get("date")} for r in runs]).sort_values("n_stars", ignore_index=True)
+    table.to_csv(out / "survey_cost_vs_n.csv", index=False)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    ax.loglog(table["n_stars"], table["wall_s"], "o-", label="measured wall time")
+    n = np.array([table["n_stars"].min(), table["n_stars"].max()])
+    k = table["wall_s"].iloc[-1] / table["n_stars"].iloc[-1]
+    ax.loglog(n, k * n, "k:", label="linear in N (through the largest run)")
+    ax.set_xlabel("targets N")
+    ax.set_ylabel("survey wall time [s]")
+    ax.legend(fontsize=8)
+    largest = out / f"survey_{int(table['n_stars'].iloc[-1])}_progress.csv"
+    if largest.exists():
+        prog = pd.read_csv(largest)
+        ax2.plot(prog["finished_s"] / 60, prog["targets_done"], ".-")
+        ax2.set_title(f"progress of the N = {int(table['n_stars'].iloc[-1])} run", fontsize=9)
+    ax2.set_xlabel("wall time [min]")
+    ax2.set_ylabel("targets finished (all stages)")
+    fig.savefig(out / "survey_cost.png", dpi=110)
+    print(table.to_string())
+    return table
 
 
 def main(argv=None):
@@ -140,7 +231,16 @@ def main(argv=None):
     parser.add_argument("--results", default=None, help="results folder (default results_bench_<N>)")
     parser.add_argument("--out", default="docs/performance", help="folder for the JSON and Markdown summary")
     parser.add_argument("--analyse-only", action="store_true")
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="after the survey, compare spectrum and sampler with astropy / emcee on its own stars")
+    parser.add_argument("--summarise", action="store_true", help="only collect the survey_<N>.json files in --out")
     args = parser.parse_args(argv)
+    out = Path(args.out)
+    out = out if out.is_absolute() else REPO / out
+    out.mkdir(parents=True, exist_ok=True)
+    if args.summarise:
+        summarise(out)
+        return
     results = Path(args.results or f"results_bench_{args.n}")
     results = results if results.is_absolute() else REPO / results
     targets_csv = results / "bench_targets.csv"  # inside the (git-ignored) results folder
@@ -154,16 +254,16 @@ def main(argv=None):
     if "wall_s" in totals:
         totals["wall_per_star_s"] = totals["wall_s"] / totals["n_stars"]
         totals["extrapolated_2000_wall_h"] = 2000 * totals["wall_per_star_s"] / 3600
-    totals.update(cores=args.cores, batch_size=args.batch_size, date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        progress(results, run["start_epoch"]).to_csv(out / f"survey_{totals['n_stars']}_progress.csv", index=False)
+    if args.side_by_side:
+        totals["side_by_side"] = side_by_side(results, args.seed)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout
+    totals.update(commit=commit.strip(), cores=args.cores, batch_size=args.batch_size, date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                   machine=f"{platform.node()} {platform.processor() or platform.machine()}, "
                           f"{os.cpu_count()} CPUs")
     pd.set_option("display.width", 200)
-    text = table.round(3).to_string()
-    print(text)
+    print(table.round(3).to_string())
     print(json.dumps(totals, indent=1, default=str))
-    out = Path(args.out)
-    out = out if out.is_absolute() else REPO / out
-    out.mkdir(parents=True, exist_ok=True)
     (out / f"survey_{totals['n_stars']}.json").write_text(json.dumps(totals, indent=1, default=str))
     table.round(4).to_csv(out / f"survey_{totals['n_stars']}_stages.csv")
 
