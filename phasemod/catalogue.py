@@ -11,6 +11,8 @@ period grid), ``completeness.parquet``, ``frequencies.parquet`` and
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 
@@ -24,6 +26,8 @@ TARGET_COLUMNS = {
     "n_modes": ("", "number of pulsation modes used for the time delays"),
     "segment_days": ("d", "time-delay segment length"),
     "segment_reason": ("", "why the segment length differs from the configured one"),
+    "modes_left_out": ("c/d", "frequencies (JSON list) left out of the delays: the orbit-adapted segments do not "
+                       "resolve them from a stronger mode"),
     "n_beats_removed": ("", "beat signals of unresolved mode pairs prewhitened from the delays"),
     "n_segments": ("", "segments in the weighted-mean time-delay curve"),
     "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
@@ -162,15 +166,17 @@ def gather(tables: dict) -> dict:
         f = freqs[freqs["target"] == r.target] if len(freqs) else freqs
         i, d = target_row(info, r.target), target_row(detections, r.target)
         lim = limits[limits["target"] == r.target] if len(limits) else limits
+        left_out = json.loads(i.get("modes_left_out") or "[]")
         rows.append(
             {
                 "target": r.target,
                 "status": r.status,
                 "stage": r.stage,
                 "reason": r.reason,
-                "n_modes": int(f["use"].sum()) if len(f) else 0,
+                "n_modes": int(f["use"].sum()) - len(left_out) if len(f) else 0,
                 "segment_days": i.get("segment_length", np.nan),
                 "segment_reason": i.get("segment_reason", ""),
+                "modes_left_out": json.dumps(left_out),
                 "n_beats_removed": int(i.get("n_beats_removed", 0)),
                 "n_segments": int(d.get("n_segments", 0) or 0),
                 "td_noise": d.get("td_noise", np.nan),
@@ -213,7 +219,6 @@ def export_table(parquet_path, out_path, format=None):
         The written table (units and descriptions from the Parquet field
         metadata, provenance JSON under ``meta["PHASEMOD"]``).
     """
-    import json
     from pathlib import Path
 
     import astropy.units as u

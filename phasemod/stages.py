@@ -117,7 +117,9 @@ def delays_for_target(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
        unresolved partners, at their global amplitudes and phases) is cut into
        segments of the configured length and the used modes' delays measured.
     2. If the delays show a significant periodicity, the segment length is
-       adapted to it (:func:`phasemod.timedelay.adaptive_time_delays`).
+       adapted to it (:func:`phasemod.timedelay.adaptive_time_delays`); for a
+       short orbit the weaker mode of each pair the shorter segments cannot
+       resolve is left out (``modes_left_out``).
     3. Beat signals of unresolved pairs are prewhitened from the affected
        modes' delays (:func:`phasemod.timedelay.remove_beat_signals`).
 
@@ -127,7 +129,8 @@ def delays_for_target(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
         As :func:`phasemod.timedelay.measure_time_delays`.
     info : dict
         ``segment_length`` [d], ``segment_reason``, ``period_estimate`` [d],
-        ``period_snr``, ``beats`` (list of dicts).
+        ``period_snr``, ``modes_left_out`` (their frequencies [c/d]), ``beats``
+        (list of dicts).
     """
     time, flux = lc["time"].to_numpy(), lc["flux"].to_numpy()
     t_ref = float(modes["t_ref"].iloc[0])
@@ -151,7 +154,9 @@ def delays_for_target(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
         min_segments=opts["min_segments"],
         auto_segment=opts.get("auto_segment", True),
         snr_min=opts.get("auto_segment_snr", 5.0),
+        amplitudes=used["amplitude"].to_numpy(),
     )
+    info["modes_left_out"] = [float(used["frequency"].iloc[k]) for k in info["modes_left_out"]]
     beats = []
     if opts.get("remove_beats", True):
         delays, beats = timedelay.remove_beat_signals(delays, modes.reset_index(drop=True))
@@ -175,6 +180,7 @@ def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.
                     "segment_reason": info["segment_reason"],
                     "period_estimate": info["period_estimate"],
                     "period_snr": info["period_snr"],
+                    "modes_left_out": json.dumps(info["modes_left_out"]),
                     "n_beats_removed": len(info["beats"]),
                     "beats": json.dumps(info["beats"]),
                 }

@@ -224,7 +224,7 @@ def _mean_curve(delays, exclude=None):
     return tau.index.to_numpy()[good], m[good], e[good]
 
 
-def shared_by_modes(delays: pd.DataFrame, freq: float) -> float:
+def shared_by_modes(delays: pd.DataFrame, freq: float, mode_noise: dict | None = None) -> float:
     """How much of a periodicity at ``freq`` [c/d] survives leaving out any one mode.
 
     An orbit moves every mode alike; a beat of an unresolved pair lives in
@@ -232,12 +232,19 @@ def shared_by_modes(delays: pd.DataFrame, freq: float) -> float:
     ``freq`` of the weighted-mean delays without that mode to the amplitude
     with all modes (1 for a perfectly shared signal; ~0 for a single mode's
     beat).  With a single mode there is nothing to compare and 1 is returned.
+    With ``mode_noise`` (the per-mode noise levels of :func:`incoherent_spectrum`)
+    the sign-blind combination is compared instead (two pulsators, whose
+    modes move in antiphase and whose weighted mean can cancel).
     """
     from phasemod import spectrum
 
     names = [m for m in delays["mode"].unique() if m != "mean"]
     if len(names) < 2:
         return 1.0
+    if mode_noise is not None:
+        z2 = {name: (_mode_amplitudes(delays, name, [freq])[0] / mode_noise[name]) ** 2 for name in names}
+        full = np.sqrt(np.mean(list(z2.values())))
+        return float(min(np.sqrt(np.mean([v for k, v in z2.items() if k != name])) / full for name in names))
     t, m, e = _mean_curve(delays)
     full = spectrum.amplitude_at(t, m, freq, weights=1 / e**2)
     ratios = []
@@ -247,13 +254,57 @@ def shared_by_modes(delays: pd.DataFrame, freq: float) -> float:
     return float(min(ratios))
 
 
-def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n_peaks=5, min_shared=0.5):
+def _mode_amplitudes(delays: pd.DataFrame, name: str, freqs) -> np.ndarray:
+    """Amplitude spectrum [s] of one mode's delays at ``freqs`` [c/d] (direct sums: a few thousand at most)."""
+    from phasemod import spectrum
+
+    rows = delays[delays["mode"] == name]
+    return np.atleast_1d(spectrum.amplitude_at(rows["time"].to_numpy(), rows["tau"].to_numpy(), np.asarray(freqs),
+                                               weights=1 / rows["tau_err"].to_numpy() ** 2))
+
+
+def incoherent_spectrum(delays: pd.DataFrame, fmin: float, fmax: float, oversample: int = 10):
+    """Sign-blind combination of the modes' delay spectra: ``Z(f) = sqrt(mean_j (A_j(f) / <A_j>)^2)``.
+
+    Each mode's amplitude spectrum ``A_j`` is divided by its own mean over
+    the range, so every mode weighs by its signal-to-noise.  Unlike the
+    spectrum of the weighted-mean delays, ``Z`` keeps an orbit whose modes
+    move in antiphase (two pulsators, PB2), at the price of a lower S/N for
+    one pulsating star (no coherent sqrt(n) gain).
+
+    Returns
+    -------
+    grid : numpy.ndarray
+        Frequencies [c/d].
+    z : numpy.ndarray
+        Combined normalised amplitude (dimensionless; ~1.1 for pure noise).
+    mode_noise : dict
+        Each mode's mean amplitude [s] over the range (for :func:`shared_by_modes`).
+    """
+    from phasemod import spectrum
+
+    names = [m for m in pd.unique(delays["mode"]) if m != "mean"]
+    grid = spectrum.frequency_grid(_mean_curve(delays)[0], fmin, fmax, oversample=oversample)
+    power, noise = np.zeros(grid.size), {}
+    for name in names:
+        amp = _mode_amplitudes(delays, name, grid)
+        noise[name] = float(np.mean(amp))
+        power += (amp / noise[name]) ** 2
+    return grid, np.sqrt(power / max(len(names), 1)), noise
+
+
+def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n_peaks=5, min_shared=0.5,
+                    incoherent=True):
     """Strongest periodicity of the weighted-mean delays that all modes share.
 
     The ``n_peaks`` highest local maxima of the spectrum are tried in turn; the
     first one that survives leaving out any single mode (:func:`shared_by_modes`
     >= ``min_shared``) is returned, so a beat signal confined to one mode is
-    not taken for an orbit.
+    not taken for an orbit.  With ``incoherent`` (and two or more modes) the
+    sign-blind combination of the modes' spectra (:func:`incoherent_spectrum`)
+    is searched the same way, and its peak wins if its S/N is higher: the
+    delays of two pulsators in one orbit are in antiphase, and their weighted
+    mean can cancel.
 
     Parameters
     ----------
@@ -271,7 +322,8 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
         Its amplitude [s].
     snr : float
         Amplitude over the mean amplitude of the spectrum in the range (a
-        robust noise level: it includes beat signals the formal errors miss);
+        robust noise level: it includes beat signals the formal errors miss),
+        of the weighted-mean or of the sign-blind spectrum, whichever won;
         0 if no peak is shared.
     """
     from phasemod import spectrum
@@ -283,11 +335,29 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
     pmax = span if pmax is None else pmax
     grid, amp = spectrum.amplitude_spectrum(t, tau, fmin=1.0 / pmax, fmax=1.0 / pmin, oversample=oversample, weights=1 / err**2)
     noise = np.mean(amp)
-    is_max = np.r_[amp[0] > amp[1], (amp[1:-1] > amp[:-2]) & (amp[1:-1] >= amp[2:]), amp[-1] > amp[-2]]
-    for k in np.flatnonzero(is_max)[np.argsort(-amp[is_max])][:n_peaks]:
+    best = (np.nan, 0.0, 0.0)
+    for k in _highest_maxima(amp, n_peaks):
         if shared_by_modes(delays, grid[k]) >= min_shared:
-            return 1.0 / grid[k], float(amp[k]), float(amp[k] / noise)
-    return np.nan, 0.0, 0.0
+            best = (1.0 / grid[k], float(amp[k]), float(amp[k] / noise))
+            break
+    if not incoherent or (delays["mode"] != "mean").sum() == 0 or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
+        return best
+    # two pulsators: modes in antiphase can cancel in the mean, not in the sign-blind combination
+    grid, z, mode_noise = incoherent_spectrum(delays, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
+    for k in _highest_maxima(z, n_peaks):
+        if shared_by_modes(delays, grid[k], mode_noise=mode_noise) >= min_shared:
+            if z[k] / np.mean(z) > best[2]:
+                best = (1.0 / grid[k], float(spectrum.amplitude_at(t, tau, grid[k], weights=1 / err**2)),
+                        float(z[k] / np.mean(z)))
+            break
+    return best
+
+
+def _highest_maxima(values: np.ndarray, n: int) -> np.ndarray:
+    """Indices of the ``n`` highest local maxima of ``values``, highest first."""
+    is_max = np.r_[values[0] > values[1], (values[1:-1] > values[:-2]) & (values[1:-1] >= values[2:]),
+                   values[-1] > values[-2]]
+    return np.flatnonzero(is_max)[np.argsort(-values[is_max])][:n]
 
 
 def largest_phase_gap(mid_times, porb):
@@ -440,21 +510,49 @@ def _recompute_mean(delays: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def resolved_modes(freqs, amplitudes, length: float, factor: float = 1.5) -> np.ndarray:
+    """The strongest modes that segments ``length`` [d] long resolve from each other.
+
+    Greedy by amplitude: a mode is kept if it is at least ``factor / length``
+    [c/d] from every mode already kept (the phases of a pair closer than
+    ~1/length cannot be told apart in one segment).
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted indices into ``freqs``.
+    """
+    freqs, amplitudes = np.asarray(freqs, dtype=float), np.asarray(amplitudes, dtype=float)
+    keep = []
+    for k in np.argsort(-amplitudes, kind="stable"):
+        if all(abs(freqs[k] - freqs[j]) >= factor / length for j in keep):
+            keep.append(int(k))
+    return np.array(sorted(keep), dtype=int)
+
+
 def adaptive_time_delays(
     time, flux, freqs, t_ref, reference_phases, segment_length=10.0, min_coverage=0.5, min_segments=10,
-    auto_segment=True, snr_min=5.0, floor=1.0,
+    auto_segment=True, snr_min=5.0, floor=1.0, amplitudes=None, short_eta=0.25,
 ):
     """Time delays with the segment length adapted to the orbit they show.
 
     1. Delays with the configured segment length; the strongest periodicity
        between 2 segment lengths and the data span.
-    2. If the modes' separations allow segments shorter than half the
-       configured length, delays with short segments (1.5 / smallest
-       separation, at least ``floor``) and a search between their Nyquist
-       limit and 2 configured segment lengths: short orbits alias otherwise.
+    2. Short orbits alias at that length, so the delays are measured again
+       with short segments and searched between their Nyquist limit and 2
+       configured segment lengths.  Without ``amplitudes`` this is done only
+       if every pair of modes is resolved by segments shorter than half the
+       configured length (1.5 / smallest separation, at least ``floor``);
+       with ``amplitudes`` the short segments are ``short_eta`` times the
+       configured length (at least ``floor``) and only the strongest modes
+       they resolve are used (:func:`resolved_modes`).
     3. If the more significant of the two peaks has S/N >= ``snr_min``, the
        segment length for that period follows
        :func:`choose_segment_length`, and the delays are measured again.
+       With ``amplitudes``, an orbit that wants segments shorter than the
+       closest pair of modes allows gets them: the weaker mode of each pair
+       those segments do not resolve is left out (and subtracted from the
+       light curve at its global amplitude and phase).
 
     Parameters
     ----------
@@ -464,33 +562,56 @@ def adaptive_time_delays(
         Frequencies [c/d] and full-light-curve phases [rad] of the used modes.
     t_ref : float
         Phase reference time [d].
+    amplitudes : array_like, optional
+        Their full-light-curve amplitudes [mmag]; switch on the choice of
+        resolved modes for short segments.
 
     Returns
     -------
     delays : pandas.DataFrame
-        As :func:`measure_time_delays`.
+        As :func:`measure_time_delays`; ``mode`` keeps the index into
+        ``freqs`` when modes are left out.
     info : dict
         ``segment_length`` [d], ``segment_reason``, ``period_estimate`` [d],
-        ``period_snr``.
+        ``period_snr``, ``modes_left_out`` (indices into ``freqs``).
     """
-    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    from phasemod.frequencies import sinusoids
 
-    def measure(length):
-        return measure_time_delays(
-            time, flux, freqs, segment_length=length, min_coverage=min_coverage, t_ref=t_ref, reference_phases=reference_phases
+    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    reference_phases = np.atleast_1d(np.asarray(reference_phases, dtype=float))
+
+    def measure(length, subset=None):
+        subset = np.arange(freqs.size) if subset is None else np.asarray(subset)
+        rest = np.setdiff1d(np.arange(freqs.size), subset)
+        f = flux
+        if rest.size:  # modes left out are subtracted, not left to leak into the fitted ones
+            f = flux - sinusoids(time, freqs[rest], np.asarray(amplitudes, dtype=float)[rest], reference_phases[rest],
+                                 t_ref)
+        table = measure_time_delays(
+            time, f, freqs[subset], segment_length=length, min_coverage=min_coverage, t_ref=t_ref,
+            reference_phases=reference_phases[subset],
         )
+        if rest.size:
+            labels = {str(j): str(k) for j, k in enumerate(subset)}
+            table["mode"] = table["mode"].map(lambda m: labels.get(m, m))
+        return table
 
     delays = measure(segment_length)
-    info = {"segment_length": float(segment_length), "segment_reason": "", "period_estimate": np.nan, "period_snr": np.nan}
+    info = {"segment_length": float(segment_length), "segment_reason": "", "period_estimate": np.nan,
+            "period_snr": np.nan, "modes_left_out": []}
     if not auto_segment or (delays["mode"] == "mean").sum() < min_segments:
         return delays, info
     span = time[-1] - time[0]
     best = dominant_period(delays)
     sep = np.diff(np.sort(freqs))
     min_length = 1.0 / sep.min() if sep.size else floor
-    short = max(floor, 1.5 * min_length)
+    if amplitudes is not None:
+        short = max(floor, short_eta * segment_length)
+        short_subset = resolved_modes(freqs, amplitudes, short)
+    else:
+        short, short_subset = max(floor, 1.5 * min_length), None
     if short < 0.5 * segment_length:
-        short_delays = measure(short)
+        short_delays = measure(short, short_subset)
         if (short_delays["mode"] == "mean").sum() >= min_segments:
             candidate = dominant_period(short_delays, pmin=2.0 * short, pmax=min(2.0 * segment_length, span))
             if candidate[2] > best[2]:
@@ -499,8 +620,19 @@ def adaptive_time_delays(
     info.update(period_estimate=porb, period_snr=snr)
     if not snr >= snr_min:
         return delays, info
-    length, reason = choose_segment_length(time, porb, segment_length, min_length=min_length, floor=floor)
+    subset = None
+    if amplitudes is not None and segment_length / porb > short_eta and porb * short_eta < min_length:
+        length = max(floor, porb * short_eta)
+        subset = resolved_modes(freqs, amplitudes, length, factor=1.0)
+        reason = (f"short orbit (P = {porb:.3g} d): segments shortened to {length:.3g} d, leaving out "
+                  f"{freqs.size - subset.size} mode(s) they do not resolve")
+        info["modes_left_out"] = [int(k) for k in np.setdiff1d(np.arange(freqs.size), subset)]
+    else:
+        length, reason = choose_segment_length(time, porb, segment_length, min_length=min_length, floor=floor,
+                                               short_eta=short_eta)
     if length != segment_length:
-        delays = measure(length)
+        delays = measure(length, subset)
     info.update(segment_length=length, segment_reason=reason)
     return delays, info
+
+

@@ -128,18 +128,21 @@ def kic10080943():
     from phasemod.stages import star_time_delays
 
     lc = read_lightcurve(lc_path)
-    # the mean delay of a PB2 cancels, so the orbit-adapted segment length cannot be chosen from it
-    modes, delays, _ = star_time_delays(lc["time"], lc["flux"], max_modes=9, segment_length=2.5,
-                                        auto_segment=False)
+    # blind, as in the survey: 10-d segments first; the 15.3-d orbit is found in short segments from the
+    # sign-blind combination of the modes (the weighted mean of two pulsators in antiphase cancels)
+    modes, delays, info = star_time_delays(lc["time"], lc["flux"], max_modes=9)
+    assert info["period_estimate"] == pytest.approx(15.336, rel=2e-3)
+    assert info["segment_length"] < 0.3 * 15.336  # short segments: 1/eta > 3
     rva, rvb = read_rv(DATA / "kic10080943a_JDrv.txt"), read_rv(DATA / "kic10080943b_JDrv.txt")
     return modes, delays, rva, rvb
 
 
 def test_kic10080943_pm_rv_reproduces_table4(kic10080943):
     modes, delays, rva, rvb = kic10080943
-    amps = {str(i): a for i, a in enumerate(modes["amplitude"])}
+    amps = dict(enumerate(modes.loc[modes["use"], "amplitude"]))
+    amps = {str(i): a for i, a in amps.items()}  # delays label mode j = the j-th used mode
     res, a = pb2.fit_pb2(delays, rv1=rva, rv2=rvb, amplitudes=amps, target="KIC 10080943", **FAST)
-    freq = {m: modes["frequency"].iloc[int(m)] for m in a["mode"]}
+    freq = delays.groupby("mode")["frequency"].first().to_dict()
     star_of = {round(freq[m], 2): s for m, s in zip(a["mode"], a["star"])}
     # modes the paper uses (13.95, 15.68, 12.89, 14.20, 19.64 c/d): the strong ones assigned, in antiphase
     assert star_of[13.95] != 0 and star_of[15.68] != 0 and star_of[12.89] != 0

@@ -46,7 +46,7 @@ def test_short_orbit_found_and_segments_shortened_automatically():
     spec = dict(porb=12.5, asini=15.0, e=0.1, varpi=1.0, phi_p=0.2, noise_mmag=0.2, modes=[(14.2, 3.0, 0.0), (17.9, 2.0, 1.0), (21.3, 1.5, 2.0)])
     _, truth, _, delays, info = run_hound(spec, 4, "short")
     assert info["period_estimate"] == pytest.approx(12.5, rel=0.01)
-    assert info["segment_length"] <= 12.5 / 4 + 1e-9
+    assert info["segment_length"] <= info["period_estimate"] / 4 + 1e-9  # 1/eta >= 4
 
 
 @pytest.fixture(scope="module")

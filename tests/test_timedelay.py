@@ -84,3 +84,42 @@ def test_segments_skip_gaps_and_honour_the_coverage_threshold():
     segs = timedelay.make_segments(time, 10.0, min_coverage=0.5, cadence=0.02)
     assert [s.start for s in segs] == [0.0, 10.0, 30.0]  # [20, 30) holds only 4 d of data
     assert all(s.n_points >= 250 for s in segs)
+
+
+def _two_pulsator_delays(porb=15.0, asini=40.0, err=10.0, n=400, seed=3):
+    """Delays of two stars in one orbit: modes 0, 1 of star 1 and 2, 3 of star 2 (antiphase), equal weights."""
+    import pandas as pd
+
+    rng = np.random.default_rng(seed)
+    t = 55000.0 + 2.5 * np.arange(n)
+    signal = asini * np.sin(2 * np.pi * t / porb)
+    rows = []
+    for mode, sign in (("0", 1), ("1", 1), ("2", -1), ("3", -1)):
+        rows.append(pd.DataFrame({"mode": mode, "time": t, "tau": sign * signal + rng.normal(0, err, n),
+                                  "tau_err": err}))
+    table = pd.concat(rows, ignore_index=True)
+    table.attrs["segment_length"] = 2.5
+    return table
+
+
+def test_sign_blind_period_search_finds_two_pulsators_whose_mean_cancels():
+    delays = _two_pulsator_delays()
+    coherent = timedelay.dominant_period(delays, incoherent=False)
+    assert not coherent[0] == pytest.approx(15.0, rel=0.01) or coherent[2] < 5  # the weighted mean cancels
+    porb, _, snr = timedelay.dominant_period(delays)
+    assert porb == pytest.approx(15.0, rel=2e-3) and snr > 5
+    # a signal in one mode only is a beat, not an orbit, for the sign-blind search too
+    grid, z, noise = timedelay.incoherent_spectrum(delays, 1 / 500, 1 / 5)
+    one = delays.copy()
+    one.loc[one["mode"] != "0", "tau"] = np.random.default_rng(1).normal(0, 10, (one["mode"] != "0").sum())
+    _, _, noise1 = timedelay.incoherent_spectrum(one, 1 / 500, 1 / 5)
+    assert timedelay.shared_by_modes(delays, 1 / 15.0, mode_noise=noise) > 0.8
+    assert timedelay.shared_by_modes(one, 1 / 15.0, mode_noise=noise1) < 0.5
+
+
+def test_resolved_modes_keep_the_strongest_of_each_unresolved_pair():
+    freqs = [13.95, 14.20, 15.68, 12.89, 12.76]
+    amps = [1.5, 0.36, 1.37, 0.83, 0.59]
+    keep = timedelay.resolved_modes(freqs, amps, 3.8, factor=1.0)  # pairs closer than 0.26 c/d are unresolved
+    assert keep.tolist() == [0, 2, 3]
+    assert timedelay.resolved_modes(freqs, amps, 20.0).tolist() == [0, 1, 2, 3, 4]
