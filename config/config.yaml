@@ -71,6 +71,11 @@ timedelays:
   auto_segment_snr: 5.0
   # Prewhiten beat signals of unresolved mode pairs from the affected modes' delays.
   remove_beats: true
+  # An unused pick 0.5-1 / segment_length from a used mode, with at least this
+  # fraction of its amplitude, is fitted with the modes in every segment (it
+  # follows the orbit too); weaker or closer picks are subtracted at their
+  # global phase.
+  partner_min_ratio: 0.1
 
 detect:
   # Detection (phasemod.detect.DetectConfig): S/N of the highest time-delay

@@ -69,6 +69,7 @@ properties:
       auto_segment: {type: boolean, default: true}
       auto_segment_snr: {type: number, minimum: 0, default: 5.0}
       remove_beats: {type: boolean, default: true}
+      partner_min_ratio: {type: number, minimum: 0, default: 0.1}
   detect:
     type: object
     additionalProperties: false

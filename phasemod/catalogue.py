@@ -28,6 +28,7 @@ TARGET_COLUMNS = {
     "segment_reason": ("", "why the segment length differs from the configured one"),
     "modes_left_out": ("c/d", "frequencies (JSON list) left out of the delays: the orbit-adapted segments do not "
                        "resolve them from a stronger mode"),
+    "partners_fitted": ("c/d", "unresolved partner frequencies (JSON list) fitted with the modes in every segment"),
     "n_beats_removed": ("", "beat signals of unresolved mode pairs prewhitened from the delays"),
     "n_segments": ("", "segments in the weighted-mean time-delay curve"),
     "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
@@ -177,6 +178,7 @@ def gather(tables: dict) -> dict:
                 "segment_days": i.get("segment_length", np.nan),
                 "segment_reason": i.get("segment_reason", ""),
                 "modes_left_out": json.dumps(left_out),
+                "partners_fitted": i.get("partners_fitted") or "[]",
                 "n_beats_removed": int(i.get("n_beats_removed", 0)),
                 "n_segments": int(d.get("n_segments", 0) or 0),
                 "td_noise": d.get("td_noise", np.nan),

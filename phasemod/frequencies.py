@@ -365,6 +365,7 @@ def phase_modulation_sidelobes(
     tolerance: float,
     max_mass_function: float = 5.0,
     cadence: float = KEPLER_LC_CADENCE,
+    max_harmonic: int = 5,
 ) -> np.ndarray:
     """Which picks look like the orbit's phase-modulation sidelobes of a used mode.
 
@@ -382,6 +383,11 @@ def phase_modulation_sidelobes(
       has a mass function below ``max_mass_function`` [Msun]: a partner of
       half the mode's amplitude a tenth of a c/d away would need thousands of
       solar masses, and is a mode (e.g. l = 2 next to a radial mode).
+
+    A plausible pick that fails the first test but lies at ``k`` times (2 to
+    ``max_harmonic``) the spacing of a sidelobe found that way is taken for a
+    higher-order sidelobe (an eccentric orbit has power at every harmonic of
+    the orbital frequency).
 
     Such picks must stay in the light curve for the time-delay fits (they *are*
     the orbit's signal); other unresolved partners are better subtracted.
@@ -407,6 +413,8 @@ def phase_modulation_sidelobes(
         offs = np.concatenate([r - f[j] for k, r in enumerate(reflections) if k != j])
         near[j] = offs[(np.abs(offs) > 0) & (np.abs(offs) < window)]
     out = np.zeros(f.size, bool)
+    spacings = set()  # |d| of the sidelobes found: the orbital frequency
+    candidates = []
     for i in np.flatnonzero(~use):
         for j in used:
             for d in reflections[i][np.abs(reflections[i] - f[j]) < window] - f[j]:
@@ -417,5 +425,16 @@ def phase_modulation_sidelobes(
                     continue
                 mirrored = np.any(np.abs(near[j] + d) < tolerance)
                 shared = any(np.any(np.abs(np.abs(near[k]) - abs(d)) < tolerance) for k in used if k != j)
-                out[i] |= bool(mirrored or shared)
+                if mirrored or shared:
+                    out[i] = True
+                    spacings.add(abs(float(d)))
+                else:
+                    candidates.append((i, abs(float(d))))
+    # An eccentric orbit puts sidelobes at every harmonic k nu_orb: a lone pick at an integer
+    # multiple (2..max_harmonic) of a sidelobe spacing found above is one of them.
+    for i, d in candidates:
+        for base in spacings:
+            k = round(d / base)
+            if 2 <= k <= max_harmonic and abs(d - k * base) < tolerance:
+                out[i] = True
     return out

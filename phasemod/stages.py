@@ -30,22 +30,37 @@ def _stack(results: dict) -> pd.DataFrame:
     return out[["target"] + [c for c in out.columns if c != "target"]]
 
 
-def load_target(row: dict, config: dict) -> pd.DataFrame:
-    """Canonical light curve of one targets-table row (``source`` = simulate | file | mast)."""
+RV_COLUMNS = ["component", "time", "rv", "rv_err"]
+
+
+def load_target(row: dict, config: dict):
+    """Canonical light curve of one targets-table row (``source`` = simulate | file | mast).
+
+    Returns
+    -------
+    lightcurve : pandas.DataFrame
+    rvs : pandas.DataFrame
+        The simulator's radial velocities of a ``simulate`` row with
+        ``n_rv`` / ``n_rv2`` epochs (columns :data:`RV_COLUMNS`: component 1
+        or 2, time [BJD - 2400000], rv and rv_err [km/s]); empty otherwise
+        (observed RVs come from the ``rv_path`` files).
+    """
     source = str(row.get("source", "")).strip()
+    no_rvs = pd.DataFrame({c: pd.Series(dtype=float) for c in RV_COLUMNS})
     if source == "simulate":
         from phasemod.simulate.lightcurve import simulate_star
 
         spec = {k: v for k, v in row.items() if k not in ("target", "source", "path", "kic", "rv_path", "rv2_path")}
         spec = {**config.get("simulate", {}).get("defaults", {}), **spec}
-        lc, _ = simulate_star(spec, seed=int(config["seed"]), target=str(row["target"]))
-        return lc
+        lc, truth = simulate_star(spec, seed=int(config["seed"]), target=str(row["target"]))
+        rvs = [truth[f"rv{k}"].assign(component=k) for k in (1, 2) if truth.get(f"rv{k}") is not None]
+        return lc, pd.concat(rvs, ignore_index=True)[RV_COLUMNS] if rvs else no_rvs
     # Per-target overrides of the text format detection (DESIGN.md targets table).
     formats = {k: row.get(k) for k in ("time_format", "flux_type") if isinstance(row.get(k), str) and row.get(k).strip()}
     if source == "file":
         from phasemod.io import read_lightcurve
 
-        return read_lightcurve(str(row["path"]), **config.get("ingest", {}), **formats)
+        return read_lightcurve(str(row["path"]), **config.get("ingest", {}), **formats), no_rvs
     if source == "mast":
         from phasemod.io import read_lightcurve
         from phasemod.mast import download_kepler_lightcurves
@@ -53,21 +68,34 @@ def load_target(row: dict, config: dict) -> pd.DataFrame:
         mast = dict(config.get("mast", {}))
         cache_dir = mast.pop("cache_dir")
         got = download_kepler_lightcurves(int(row["kic"]), cache_dir, **mast)
-        return read_lightcurve(list(got.paths), **config.get("ingest", {}))
+        return read_lightcurve(list(got.paths), **config.get("ingest", {})), no_rvs
     raise ValueError(f"unknown source {source!r} (expected simulate, file or mast)")
 
 
 def ingest_batch(targets: pd.DataFrame, config: dict):
-    """Light curves of a batch of targets (long format) and their status."""
+    """Light curves of a batch of targets (long format), the simulated targets' RVs, and their status.
+
+    Returns
+    -------
+    lightcurves, rvs, status : pandas.DataFrame
+        ``rvs``: the RVs that ``simulate`` rows observe (``target`` plus
+        :data:`RV_COLUMNS`), for the fit stage.
+    """
     rows = {str(r["target"]): r for r in targets.to_dict("records")}
+    rvs = {}
 
     def one(target):
-        lc = load_target(rows[target], config)
+        lc, rv = load_target(rows[target], config)
         validate_lightcurve(lc, target)
+        rvs[target] = rv
         return lc
 
     results, status = run_stage(rows, "ingest", one)
-    return _stack(results), status
+    rv_table = _stack(rvs)
+    for c in RV_COLUMNS:
+        if c not in rv_table:
+            rv_table[c] = pd.Series(dtype=float)
+    return _stack(results), rv_table, status
 
 
 def filter_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):
@@ -129,20 +157,24 @@ def delays_for_target(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
         As :func:`phasemod.timedelay.measure_time_delays`.
     info : dict
         ``segment_length`` [d], ``segment_reason``, ``period_estimate`` [d],
-        ``period_snr``, ``modes_left_out`` (their frequencies [c/d]), ``beats``
-        (list of dicts).
+        ``period_snr``, ``modes_left_out`` (their frequencies [c/d]),
+        ``partners_fitted`` (frequencies [c/d] fitted with the modes in every
+        segment), ``beats`` (list of dicts).
     """
     time, flux = lc["time"].to_numpy(), lc["flux"].to_numpy()
     t_ref = float(modes["t_ref"].iloc[0])
     used = modes[modes["use"]]
-    # Subtract every pick not used for delays, except those that look like the
-    # orbit's own phase-modulation sidelobes: they are the signal.
     seg = float(opts["segment_length"])
     span = lc["time"].iloc[-1] - lc["time"].iloc[0]
-    sidelobe = frequencies.phase_modulation_sidelobes(modes, seg, tolerance=1.5 / span)
+    # Picks that look like the orbit's phase-modulation sidelobes of a used mode, or of a strong
+    # unresolved partner (fitted with the modes in every segment), stay in the light curve: they
+    # are the orbit's signal.  The other unused picks go to adaptive_time_delays, which fits the
+    # strong unresolved partners per segment and subtracts the rest.
+    ratio = float(opts.get("partner_min_ratio", 0.1))
+    near = ~modes["use"].to_numpy() & timedelay.fitted_partners(modes, used["frequency"], used["amplitude"], seg, ratio)
+    sidelobe = frequencies.phase_modulation_sidelobes(modes.assign(use=modes["use"] | near), seg,
+                                                      tolerance=1.5 / span)
     others = modes[~modes["use"].to_numpy() & ~sidelobe]
-    if len(others):
-        flux = flux - frequencies.sinusoids(time, others["frequency"], others["amplitude"], others["phase"], t_ref)
     delays, info = timedelay.adaptive_time_delays(
         time,
         flux,
@@ -155,6 +187,8 @@ def delays_for_target(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
         auto_segment=opts.get("auto_segment", True),
         snr_min=opts.get("auto_segment_snr", 5.0),
         amplitudes=used["amplitude"].to_numpy(),
+        partners=others[["frequency", "amplitude", "phase"]],
+        min_partner_ratio=ratio,
     )
     info["modes_left_out"] = [float(used["frequency"].iloc[k]) for k in info["modes_left_out"]]
     beats = []
@@ -181,6 +215,7 @@ def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.
                     "period_estimate": info["period_estimate"],
                     "period_snr": info["period_snr"],
                     "modes_left_out": json.dumps(info["modes_left_out"]),
+                    "partners_fitted": json.dumps(info.get("partners_fitted", [])),
                     "n_beats_removed": len(info["beats"]),
                     "beats": json.dumps(info["beats"]),
                 }
@@ -313,7 +348,7 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
 
 
 def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFrame, config: dict, m1=None,
-              chains_dir=None, rv_paths=None, pulsators=None, figures_dir=None):
+              chains_dir=None, rv_paths=None, pulsators=None, figures_dir=None, simulated_rvs=None):
     """MCMC orbits of the batch's detected binaries (phasemod.fit.fit_orbit / fit_joint, phasemod.pb2).
 
     Only targets whose detection status is ``binary`` (and, with
@@ -355,6 +390,9 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
         ``{target: {"rv_path": path or None, "rv2_path": path or None}}``.
     pulsators : dict, optional
         ``{target: 1 or 2}`` from the targets table (missing/NaN: decide from the delays).
+    simulated_rvs : pandas.DataFrame, optional
+        RVs the simulator observed for ``simulate`` targets (:func:`ingest_batch`);
+        used like RV files (a target's ``rv_path`` / ``rv2_path`` take precedence).
 
     Returns
     -------
@@ -384,13 +422,19 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     def _path(value):
         return str(value).strip() if isinstance(value, (str, Path)) and str(value).strip() else None
 
+    def _simulated_rv(target, component):
+        if simulated_rvs is None or not len(simulated_rvs):
+            return None
+        rows = simulated_rvs[(simulated_rvs["target"] == target) & (simulated_rvs["component"] == component)]
+        return rows[["time", "rv", "rv_err"]].reset_index(drop=True) if len(rows) else None
+
     def one(target):
         d = _rows(delays, target).drop(columns="target")
         mass = m1.get(target)
         mass = float(config.get("m1", 1.8)) if mass is None or not np.isfinite(mass) else float(mass)
         paths = rv_paths.get(target, {})
-        rv1 = read_rv(_path(paths.get("rv_path"))) if _path(paths.get("rv_path")) else None
-        rv2 = read_rv(_path(paths.get("rv2_path"))) if _path(paths.get("rv2_path")) else None
+        rv1 = read_rv(_path(paths.get("rv_path"))) if _path(paths.get("rv_path")) else _simulated_rv(target, 1)
+        rv2 = read_rv(_path(paths.get("rv2_path"))) if _path(paths.get("rv2_path")) else _simulated_rv(target, 2)
         n_puls = pulsators.get(target)
         n_puls = None if n_puls is None or not np.isfinite(float(n_puls)) else int(n_puls)
         want_pb2 = {True: True, False: False}.get(pb2_mode, None) if n_puls is None else n_puls == 2

@@ -135,7 +135,8 @@ def weighted_mean_delay(tau, tau_err, axis=0):
         return np.sum(w * tau, axis=axis) / wsum, 1.0 / np.sqrt(wsum)
 
 
-def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5, t_ref=None, reference_phases=None):
+def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5, t_ref=None, reference_phases=None,
+                        extra_freqs=()):
     """Per-mode and weighted-mean time delays of a light curve.
 
     Parameters
@@ -154,6 +155,11 @@ def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5
         Phases [rad] of the modes over the full light curve (same ``t_ref``);
         fitted here if not given.  Delays are measured against them, so each
         mode's delays scatter about zero when there is no orbit.
+    extra_freqs : array_like, optional
+        Frequencies [c/d] fitted in every segment alongside the modes but not
+        reported: unresolved partners of the modes, whose own phases follow
+        the orbit too, so that they neither leak into the modes' phases nor
+        must be subtracted with a fixed phase.
 
     Returns
     -------
@@ -174,6 +180,8 @@ def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5
     if not segments:
         raise ValueError("no segment has enough data for time delays")
     n_seg, m = len(segments), freqs.size
+    extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
+    fitted = np.concatenate([freqs, extra])
     dphi = np.full((n_seg, m), np.nan)
     dphi_err = np.full((n_seg, m), np.nan)
     amp = np.full((n_seg, m), np.nan)
@@ -182,10 +190,10 @@ def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5
         sl = slice(seg.first, seg.stop)
         mids[k] = time[sl].mean()
         try:
-            a, ph, _, ph_err = fit_phases(time[sl], flux[sl], freqs, t_ref)
+            a, ph, _, ph_err = fit_phases(time[sl], flux[sl], fitted, t_ref)
         except np.linalg.LinAlgError:
             continue
-        amp[k], dphi[k], dphi_err[k] = a, wrap_phase(ph - reference_phases), ph_err
+        amp[k], dphi[k], dphi_err[k] = a[:m], wrap_phase(ph[:m] - reference_phases), ph_err[:m]
     # Unwrap along time so that delays growing past half a pulsation cycle stay continuous.
     good = np.isfinite(dphi)
     for j in range(m):
@@ -532,7 +540,8 @@ def resolved_modes(freqs, amplitudes, length: float, factor: float = 1.5) -> np.
 
 def adaptive_time_delays(
     time, flux, freqs, t_ref, reference_phases, segment_length=10.0, min_coverage=0.5, min_segments=10,
-    auto_segment=True, snr_min=5.0, floor=1.0, amplitudes=None, short_eta=0.25,
+    auto_segment=True, snr_min=5.0, floor=1.0, amplitudes=None, short_eta=0.25, partners=None,
+    min_partner_ratio=0.1,
 ):
     """Time delays with the segment length adapted to the orbit they show.
 
@@ -565,6 +574,17 @@ def adaptive_time_delays(
     amplitudes : array_like, optional
         Their full-light-curve amplitudes [mmag]; switch on the choice of
         resolved modes for short segments.
+    partners : pandas.DataFrame, optional
+        Picks not used for delays (``frequency``, ``amplitude``, ``phase``
+        at ``t_ref``), still in ``flux``.  For every segment length, a pick
+        that the segments do not resolve from a measured mode (closer than
+        1 / length) but can still separate from it (at least 0.5 / length
+        away), and that has at least ``min_partner_ratio`` of its amplitude,
+        is fitted in every segment with the modes (:func:`measure_time_delays`
+        ``extra_freqs``): subtracting it with its global phase would leave
+        its own phase modulation beating in the mode's phases and bias the
+        delays low.  The other picks are subtracted at their global amplitude
+        and phase.
 
     Returns
     -------
@@ -580,17 +600,29 @@ def adaptive_time_delays(
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     reference_phases = np.atleast_1d(np.asarray(reference_phases, dtype=float))
 
+    amps = np.ones(freqs.size) if amplitudes is None else np.asarray(amplitudes, dtype=float)
+    others = partners if partners is not None and len(partners) else None
+
     def measure(length, subset=None):
         subset = np.arange(freqs.size) if subset is None else np.asarray(subset)
         rest = np.setdiff1d(np.arange(freqs.size), subset)
-        f = flux
-        if rest.size:  # modes left out are subtracted, not left to leak into the fitted ones
-            f = flux - sinusoids(time, freqs[rest], np.asarray(amplitudes, dtype=float)[rest], reference_phases[rest],
-                                 t_ref)
+        # modes left out, and picks neither fitted with the modes nor part of them, are subtracted
+        sub_f, sub_a, sub_p = [freqs[rest]], [amps[rest]], [reference_phases[rest]]
+        extra = np.zeros(0)
+        if others is not None:
+            fit_it = fitted_partners(others, freqs[subset], amps[subset], length, min_partner_ratio)
+            extra = others["frequency"].to_numpy()[fit_it]
+            kept = others[~fit_it]
+            sub_f.append(kept["frequency"].to_numpy())
+            sub_a.append(kept["amplitude"].to_numpy())
+            sub_p.append(kept["phase"].to_numpy())
+        sub_f, sub_a, sub_p = (np.concatenate(x) for x in (sub_f, sub_a, sub_p))
+        f = flux - sinusoids(time, sub_f, sub_a, sub_p, t_ref) if sub_f.size else flux
         table = measure_time_delays(
             time, f, freqs[subset], segment_length=length, min_coverage=min_coverage, t_ref=t_ref,
-            reference_phases=reference_phases[subset],
+            reference_phases=reference_phases[subset], extra_freqs=extra,
         )
+        table.attrs["partners_fitted"] = [float(x) for x in extra]
         if rest.size:
             labels = {str(j): str(k) for j, k in enumerate(subset)}
             table["mode"] = table["mode"].map(lambda m: labels.get(m, m))
@@ -598,7 +630,7 @@ def adaptive_time_delays(
 
     delays = measure(segment_length)
     info = {"segment_length": float(segment_length), "segment_reason": "", "period_estimate": np.nan,
-            "period_snr": np.nan, "modes_left_out": []}
+            "period_snr": np.nan, "modes_left_out": [], "partners_fitted": delays.attrs.get("partners_fitted", [])}
     if not auto_segment or (delays["mode"] == "mean").sum() < min_segments:
         return delays, info
     span = time[-1] - time[0]
@@ -632,7 +664,42 @@ def adaptive_time_delays(
                                                short_eta=short_eta)
     if length != segment_length:
         delays = measure(length, subset)
-    info.update(segment_length=length, segment_reason=reason)
+    info.update(segment_length=length, segment_reason=reason, partners_fitted=delays.attrs.get("partners_fitted", []))
     return delays, info
 
 
+def fitted_partners(others: pd.DataFrame, freqs, amps, length, min_ratio, cadence=KEPLER_LC_CADENCE):
+    """Which picks of ``others`` to fit in every segment with the modes ``freqs`` [c/d] of amplitudes ``amps``.
+
+    A pick is fitted if segments ``length`` [d] long do not resolve it from a
+    mode (closer than 1 / length) but can still separate the two (at least
+    0.5 / length apart), and it has at least ``min_ratio`` of that mode's
+    amplitude (see :func:`adaptive_time_delays`).  Picks are taken strongest
+    first, and none within 0.5 / length of a mode or of a partner already
+    taken (a phase-modulation sidelobe of a partner belongs to the partner),
+    and none where the mode or the pick is within 1 / length of a multiple of
+    the Nyquist frequency ``0.5 / cadence``.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        One flag per row of ``others``.
+    """
+    f = others["frequency"].to_numpy()
+    a = others["amplitude"].to_numpy()
+    freqs, amps = np.asarray(freqs, dtype=float), np.asarray(amps, dtype=float)
+    out = np.zeros(f.size, bool)
+    taken = list(freqs)
+    # within 1 / length of a multiple of the Nyquist frequency, a segment's near-regular sampling
+    # mixes a frequency with its reflection: no partner is fitted there
+    nyq = 0.5 / cadence
+    clear = np.abs(f - nyq * np.round(f / nyq)) >= 1.0 / length
+    clear_mode = np.abs(freqs - nyq * np.round(freqs / nyq)) >= 1.0 / length
+    for k in np.argsort(-a, kind="stable"):
+        sep = np.abs(f[k] - freqs)
+        wanted = clear[k] and np.any((sep < 1.0 / length) & (sep >= 0.5 / length) & (a[k] >= min_ratio * amps)
+                                     & clear_mode)
+        if wanted and np.all(np.abs(f[k] - np.array(taken)) >= 0.5 / length):
+            out[k] = True
+            taken.append(f[k])
+    return out

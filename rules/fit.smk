@@ -7,6 +7,7 @@ rule fit:
         timedelays=batch_path("timedelays.parquet"),
         detections=batch_path("detections.parquet"),
         status=batch_path("status_detect.parquet"),
+        simulated_rvs=batch_path("simulated_rvs.parquet"),
         rv=lambda wc: phasemod.rv.batch_rv_files(
             TARGETS, wc.batch, config["batch_size"]
         ),

@@ -3,6 +3,7 @@ rule ingest:
         targets=config["targets"],
     output:
         lightcurves=batch_path("lightcurves.parquet"),
+        rvs=batch_path("simulated_rvs.parquet"),
         status=batch_path("status_ingest.parquet"),
     log:
         f"{RESULTS}/logs/ingest/{{batch}}.log",

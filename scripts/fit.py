@@ -14,7 +14,9 @@ m1 = dict(zip(targets["target"], targets["m1"])) if "m1" in targets else {}
 # RV files switch on the joint fits (DESIGN.md targets table: rv_path, rv2_path)
 rv_cols = [c for c in ("rv_path", "rv2_path") if c in targets]
 rv_paths = {t: {c: row[c] for c in rv_cols} for t, row in targets.set_index("target").iterrows()} if rv_cols else {}
-pulsators = dict(zip(targets["target"], pd.to_numeric(targets["pulsators"], errors="coerce"))) \
+# `pulsators` of a simulate row is the hare's truth: the hound must find a PB2 by itself
+observed = targets[targets["source"] != "simulate"] if "source" in targets else targets
+pulsators = dict(zip(observed["target"], pd.to_numeric(observed["pulsators"], errors="coerce"))) \
     if "pulsators" in targets else {}
 config = {"seed": sm.params.seed, "m1": sm.params.m1, "fit": sm.params.fit}
 candidates, status = stages.fit_batch(
@@ -27,6 +29,7 @@ candidates, status = stages.fit_batch(
     figures_dir=sm.output.figures,
     rv_paths=rv_paths,
     pulsators=pulsators,
+    simulated_rvs=read_table(sm.input.simulated_rvs),
 )
 prov = provenance(config, stage="fit", batch=sm.wildcards.batch)
 write_table(candidates, sm.output.candidates, prov)

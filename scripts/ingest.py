@@ -11,7 +11,8 @@ sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
 targets = pd.read_csv(sm.input.targets, dtype={"target": str}, comment="#")
 config = {"seed": sm.params.seed, "simulate": sm.params.simulate, "ingest": sm.params.ingest, "mast": sm.params.mast}
-lightcurves, status = stages.ingest_batch(batch_slice(targets, sm.wildcards.batch, sm.params.batch_size), config)
+lightcurves, rvs, status = stages.ingest_batch(batch_slice(targets, sm.wildcards.batch, sm.params.batch_size), config)
 prov = provenance(config, stage="ingest", batch=sm.wildcards.batch)
 write_table(lightcurves, sm.output.lightcurves, prov)
+write_table(rvs, sm.output.rvs, prov)
 write_table(status, sm.output.status, prov)

@@ -329,3 +329,31 @@ def test_workflow_with_rv_files(tmp_path):
     assert bool(pb2["used_rv"]) and pb2["pulsators"] == 2 and pb2["n_rv"] == 20
     assert pb2["q"] == pytest.approx(1 / 0.9, rel=0.05) and pb2["asini2"] == pytest.approx(135.0, rel=0.05)
     assert pb2["modes_star1"] and pb2["modes_star2"]
+
+
+def test_simulated_targets_observe_their_rvs_and_the_fit_uses_them():
+    """Hare and hounds with RVs: ingest hands the simulator's RVs (never its orbit) to the fit stage."""
+    from phasemod.stages import fit_batch, ingest_batch, star_time_delays
+
+    targets = pd.DataFrame([
+        dict(target="rv_hare", source="simulate", porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3,
+             spectrum="radial3", noise_mmag=0.5, n_rv=12, rv_err=0.5, gamma=7.0, quarters="1-8"),
+        dict(target="no_rv_hare", source="simulate", porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3,
+             spectrum="radial3", noise_mmag=0.5, n_rv=0, rv_err=0.5, gamma=7.0, quarters="1-8"),
+    ])
+    lcs, rvs, status = ingest_batch(targets, {"seed": 2})
+    assert (status["status"] == "ok").all(), status
+    assert set(rvs["target"]) == {"rv_hare"} and len(rvs) == 12 and (rvs["component"] == 1).all()
+    lc = lcs[lcs["target"] == "rv_hare"]
+    assert rvs["time"].between(lc["time"].min(), lc["time"].max()).all()
+    _, delays, _ = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), max_modes=3)
+    both = pd.concat([delays.assign(target=t) for t in ("rv_hare", "no_rv_hare")], ignore_index=True)
+    st = pd.DataFrame({"target": ["rv_hare", "no_rv_hare"], "status": "binary", "stage": "detect", "reason": "",
+                       "seconds": 0.0})
+    config = {"seed": 2, "m1": 1.8, "fit": dict(FAST, jitter=True, rv_jitter=False, pb2="auto")}
+    cands, _ = fit_batch(both, pd.DataFrame({"target": ["rv_hare", "no_rv_hare"], "snr": 20.0}), st, config,
+                         simulated_rvs=rvs)
+    rows = cands.set_index("target")
+    assert bool(rows.loc["rv_hare", "used_rv"]) and rows.loc["rv_hare", "n_rv"] == 12
+    assert not bool(rows.loc["no_rv_hare", "used_rv"])
+    assert abs(rows.loc["rv_hare", "gamma"] - 7.0) < 3 * rows.loc["rv_hare", "gamma_err_plus"] + 0.05

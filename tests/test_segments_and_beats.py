@@ -121,3 +121,43 @@ def test_phase_modulation_sidelobes_recognised():
     # strong partners of 21.0 and 18.0 at a shared 0.04 c/d spacing would need a
     # mass function of thousands of Msun: modes, to be subtracted
     np.testing.assert_array_equal(flags, [False, False, True, True, True, False, False, False])
+    # an eccentric orbit's lone higher-order sidelobe (at 3 nu_orb, no partner at -3 nu_orb or on
+    # another mode) is recognised through the first sidelobes' spacing; a lone pick at 2.5 nu_orb is not
+    extra = pd.DataFrame({"frequency": [18.0 - 3 * nu_orb, 15.0 + 2.5 * nu_orb], "amplitude": [0.02, 0.02],
+                          "use": [False, False]})
+    flags = frequencies.phase_modulation_sidelobes(pd.concat([modes, extra], ignore_index=True), 10.0,
+                                                   tolerance=1e-4)
+    assert flags[-2] and not flags[-1]
+
+
+def _orbit_scale(delays, info, porb, asini, e, varpi, tp, mode="mean"):
+    """Least-squares scale of the delays against the true segment-averaged orbit, and rms / error."""
+    from phasemod.likelihood import segment_mean_delay
+
+    g = delays[delays["mode"] == mode]
+    t, tau, err = g["time"].to_numpy(), g["tau"].to_numpy(), g["tau_err"].to_numpy()
+    model = segment_mean_delay(t, porb, asini, e, varpi, tp, info["segment_length"])
+    design = np.column_stack([model, np.ones_like(t), t - t.mean()]) / err[:, None]
+    coef = np.linalg.lstsq(design, tau / err, rcond=None)[0]
+    resid = tau / err - design @ coef
+    return coef[0], float(np.sqrt(np.mean(resid**2)))
+
+
+def test_strong_phase_modulation_with_crowded_modes_gives_unbiased_delays():
+    """The default survey's 720-d hare (10 modes, l <= 2, a1 sin i / c = 250 s, e = 0.3).
+
+    Two of its strong modes have an unresolved partner (25.381 / 25.439 and 28.784 / 28.865 c/d),
+    and the eccentric orbit puts sidelobes at 2 and 3 times the orbital frequency, one picked at
+    its Nyquist alias.  Subtracting those at fixed phases biased the weighted-mean delays low by
+    4 per cent with chi2_red ~ 50; fitting the partners in every segment and keeping the
+    harmonic sidelobes leaves the delays on the true orbit.
+    """
+    orbit = dict(porb=720.0, asini=250.0, e=0.3, varpi=4.0, phi_p=0.6)
+    spec = dict(orbit, noise_mmag=0.2, n_modes=10, spectrum="typical", l_max=2, pulsators=1)
+    _, truth, _, delays, info = run_hound(spec, 2016, "hare_long")
+    assert len(info["partners_fitted"]) == 2
+    args = (orbit["porb"], orbit["asini"], orbit["e"], orbit["varpi"], truth["tp"])
+    scale, chi = _orbit_scale(delays, info, *args)
+    assert scale == pytest.approx(1.0, abs=0.01) and chi < 1.5, (scale, chi)
+    for mode in pd.unique(delays["mode"]):
+        assert _orbit_scale(delays, info, *args, mode=mode)[1] < 1.5, mode  # no mode beats
