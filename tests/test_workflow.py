@@ -141,7 +141,10 @@ def test_killed_run_restarts_without_redoing_finished_batches(tmp_path):
     assert first.exists(), "the first batch should have finished before the kill"
     assert not (results / "catalogue" / "targets.parquet").exists(), "the run should have been cut short"
     finished = {p: p.stat().st_mtime_ns for p in (results / "batches" / "0000").glob("*.parquet")}
-    assert len(finished) == 9  # every stage of batch 0000
+    # every stage of batch 0000 up to the time delays
+    assert {p.stem for p in finished} == {"lightcurves", "simulated_rvs", "status_ingest", "filtered", "status_filter",
+                                          "frequencies", "status_frequencies", "timedelays", "timedelay_info",
+                                          "status_timedelays"}
     # no half-written file under a final name: everything that exists reads
     for path in (results / "batches").rglob("*.parquet"):
         read_table(path)
