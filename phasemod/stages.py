@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from phasemod import filtering, frequencies, timedelay
-from phasemod.batch import Unsuitable, run_stage
+from phasemod.batch import Unsuitable, log, run_stage
 from phasemod.lightcurve import validate_lightcurve
 from phasemod.tables import target_row
 
@@ -452,18 +452,28 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
                     raise pb2.PB2Error(f"{target}: pulsators = 2 but the delays show modes of only one star")
                 assignment = None
         common = dict(seed=int(config["seed"]), target=target, m1=mass)
+        result, pb2_note = None, ""
         if assignment is not None:
-            result, assignment = pb2.fit_pb2(d, rv1=rv1, rv2=rv2, min_significance=pb2_sig, rv_jitter=rv_jitter,
-                                             **common, **joint_opts)
-        elif rv1 is not None or rv2 is not None:
+            try:
+                result, assignment = pb2.fit_pb2(d, rv1=rv1, rv2=rv2, min_significance=pb2_sig,
+                                                 rv_jitter=rv_jitter, **common, **joint_opts)
+            except Exception as exc:  # noqa: BLE001 - an automatic PB2 guess must not cost the orbit
+                if want_pb2:
+                    raise
+                pb2_note = f"automatic PB2 split not fitted ({type(exc).__name__}: {exc}); one star fitted"
+                log.warning("%s: %s", target, pb2_note)
+                assignment = None
+        if result is None and (rv1 is not None or rv2 is not None):
             result = fit.fit_joint(d, rv1=rv1, rv2=rv2, rv_jitter=rv_jitter, **common, **joint_opts)
-        else:
+        elif result is None:
             result = fit.fit_orbit(d, **common, **opts)
         if chains_dir is not None:
             fit.save_chains(result, Path(chains_dir) / f"{target}.npz")
         if figures_dir is not None:
             _orbit_figure(result, Path(figures_dir) / f"{target}_orbit.png", target)
         row = result.row()
+        if pb2_note:
+            row["fit_message"] = f"{row['fit_message']}; {pb2_note}"
         det = target_row(detections, target)
         row.update(snr=det.get("snr", np.nan), detection=status.loc[status["target"] == target, "status"].iloc[0])
         row.setdefault("pulsators", 1)
@@ -486,7 +496,6 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
 def _orbit_figure(result, path, target):
     """Draw the orbit figure of a fit; a plotting error is logged, never fatal to the fit."""
     from phasemod import plots
-    from phasemod.batch import log
 
     try:
         plots.plot_orbit_rv(result, path, title=target)

@@ -156,3 +156,33 @@ def test_kic10080943_pm_rv_reproduces_table4(kic10080943):
     n = np.round((s["t_p"] - 55782.242) / s["porb"])
     assert abs(s["t_p"] - n * s["porb"] - 55782.242) < 3 * np.hypot(0.018, s["t_p_err_plus"] + abs(n) * 4e-5)
     assert res.row()["pulsators"] == 2 and res.row()["used_rv"]
+
+
+def test_failed_automatic_pb2_fit_falls_back_to_one_star(monkeypatch):
+    """In a survey a wrong automatic mode split (a noisy mode in antiphase) must not cost the binary its
+    orbit: if the PB2 fit fails, the stage fits one star and says so in ``fit_message``."""
+    from phasemod import stages
+
+    table = per_mode_table(porb=100.0, asini=150.0, e=0.3)
+    table.attrs.update(segment_length=10.0, t_ref=table["time"].mean())
+    mean = table.groupby("time", as_index=False).agg(segment_start=("segment_start", "first"),
+                                                     segment_end=("segment_end", "first"), tau=("tau", "mean"),
+                                                     tau_err=("tau_err", "mean"))
+    delays = pd.concat([table, mean.assign(mode="mean")], ignore_index=True).assign(target="x")
+
+    def broken(*args, **kwargs):
+        raise ValueError("sample: starting point(s) [0, 1, 2, 3] have zero probability")
+
+    monkeypatch.setattr(pb2, "fit_pb2", broken)
+    status = pd.DataFrame({"target": ["x"], "status": ["binary"], "stage": ["detect"], "reason": [""],
+                           "seconds": [0.0]})
+    config = {"seed": 1, "m1": 1.8, "fit": dict(FAST, jitter=True, pb2="auto")}
+    cands, st = stages.fit_batch(delays, pd.DataFrame({"target": ["x"], "snr": [30.0]}), status, config)
+    assert st["status"].iloc[0] == "binary", st["reason"].iloc[0]
+    row = cands.iloc[0]
+    assert row["pulsators"] == 1 and "automatic PB2 split not fitted" in row["fit_message"]
+    assert abs(row["porb"] - 100.0) < 5 * row["porb_err_plus"] + 1.0
+    # forcing a PB2 (pulsators = 2 in the targets table) still reports the failure
+    _, st2 = stages.fit_batch(delays, pd.DataFrame({"target": ["x"], "snr": [30.0]}), status, config,
+                              pulsators={"x": 2})
+    assert st2["status"].iloc[0] == "failed" and "zero probability" in st2["reason"].iloc[0]
