@@ -534,9 +534,9 @@ def write_report(table: pd.DataFrame, report, figures, results=None, run_info: s
         "over the segment length the survey chose), `noise` three radial modes "
         "with 0 / 0.2 / 2 mmag, `crowd` single stars with all modes up to l_max, `detlim` the "
         "detection-limit single star (0.13 mmag, l <= 4), `period` P = 5-3000 d on the 1500-d light "
-        "curve, `pb2` both stars pulsate (fitted as one star), `rv` binaries simulated with 20 RV "
-        "epochs (the survey's simulate source does not pass simulated RVs to the fit, so these are "
-        "photometry-only fits).", "",
+        "curve, `pb2` both stars pulsate (the hound decides blind whether to fit two stars; which star it "
+        "calls 1 is its choice, so a PB2 fitted with the labels swapped shows large a1 sin i / c pulls "
+        "here), `rv` binaries simulated with 20 RV epochs that the fit uses with the delays.", "",
         _md_table(_experiment_table(table), floatfmt="{:.4g}"),
     ]
     if results is not None:
