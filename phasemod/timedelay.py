@@ -348,7 +348,7 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
         if shared_by_modes(delays, grid[k]) >= min_shared:
             best = (1.0 / grid[k], float(amp[k]), float(amp[k] / noise))
             break
-    if not incoherent or (delays["mode"] != "mean").sum() == 0 or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
+    if not incoherent or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
         return best
     # two pulsators: modes in antiphase can cancel in the mean, not in the sign-blind combination
     grid, z, mode_noise = incoherent_spectrum(delays, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
