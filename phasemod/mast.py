@@ -34,6 +34,7 @@ import os
 import re
 import socket
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.parse
@@ -359,6 +360,11 @@ def _describe(exc: BaseException) -> str:
 # ---------------------------------------------------------------------------
 
 
+#: Python's warning filters are process-wide, so two transfer threads checking files at once would
+#: undo each other's ``catch_warnings`` (a checksum failure then only prints a warning): one at a time.
+_FITS_CHECK_LOCK = threading.Lock()
+
+
 def check_kepler_fits(path, name: str | None = None) -> str:
     """Check that a file is an intact Kepler light curve and return its layout.
 
@@ -391,7 +397,7 @@ def check_kepler_fits(path, name: str | None = None) -> str:
     path = Path(path)
     label = name or path.name
     try:
-        with warnings.catch_warnings():
+        with _FITS_CHECK_LOCK, warnings.catch_warnings():
             # Later filters take precedence: ignore harmless header warnings of
             # old files, but make truncation and checksum failures errors.
             warnings.filterwarnings("ignore")
