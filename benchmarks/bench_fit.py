@@ -1,4 +1,4 @@
-"""Benchmark and validation of the orbit fit (phasemod.fit, phasemod.mcmc).
+"""Benchmark and validation of the orbit fit (phasemod.fitting, phasemod.fitting.mcmc).
 
 Sub-commands (all on one core: numba and BLAS limited to one thread):
 
@@ -42,9 +42,10 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from phasemod import fit, likelihood, mcmc, orbit  # noqa: E402
-from phasemod.likelihood import DelayData  # noqa: E402
-from phasemod.recovery import pull  # noqa: E402
+from phasemod import fitting, orbit
+from phasemod.fitting import likelihood, mcmc  # noqa: E402
+from phasemod.fitting.likelihood import DelayData  # noqa: E402
+from phasemod.validation.scoring import pull  # noqa: E402
 from phasemod.seeding import target_rng  # noqa: E402
 from phasemod.simulate.delays import T0, delay_curve  # noqa: E402
 
@@ -76,20 +77,20 @@ def compare_samplers(data: DelayData, seed: int = 0, porb_range=(20.0, 6000.0)) 
 
     res = {}
     # same log-probability for both samplers: the fit's marginalised 5-parameter posterior
-    prob = fit._Problem(data, porb_range[0], porb_range[1], 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
-    best, _, _ = fit.initial_orbit(data, prob)
+    prob = fitting.fit._Problem(data, porb_range[0], porb_range[1], 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
+    best, _, _ = fitting.initial_orbit(data, prob)
     q = best["q"]
     centre = np.array([np.log(q[0]), np.log(q[1]), q[2], q[3], q[4]])
-    cov = fit._start_covariance(best, prob)
+    cov = fitting.fit._start_covariance(best, prob)
 
     def logp(x):
         return prob.log_prob(x)[0]
 
     res["logpost_batch4_per_s"] = rate(lambda: logp(np.tile(centre, (4, 1))))
 
-    # Metropolis-Hastings (phasemod.mcmc): burn-in + production, timed separately
+    # Metropolis-Hastings (phasemod.fitting.mcmc): burn-in + production, timed separately
     rng = target_rng(seed, "speed", "mh")
-    x0 = fit._dispersed_starts(centre, cov, prob, 4, rng)
+    x0 = fitting.fit._dispersed_starts(centre, cov, prob, 4, rng)
     t = time.perf_counter()
     mh = mcmc.sample(logp, x0, cov, rng, n_steps=10000, n_burn=2000, max_steps=10000)
     mh_total = time.perf_counter() - t
@@ -153,13 +154,13 @@ def bench_speed(out: Path, n_fits=5):
                                         segment_length=10.0), 0.5)
 
     # one fit, to get the problem, start and a converged MH run
-    first = fit.fit_orbit(table, seed=0, target="speed")  # includes numba compilation on a cold cache
+    first = fitting.fit_orbit(table, seed=0, target="speed")  # includes numba compilation on a cold cache
     times = []
     for k in range(n_fits):
         tab, _ = delay_curve(200.0 * (1 + 0.3 * k), 150.0, 0.2 + 0.1 * k, 1.0 + k, 0.1 * k, sigma=8.0,
                              seed=10 + k)
         t = time.perf_counter()
-        r = fit.fit_orbit(tab, seed=k, target=f"speed-{k}")
+        r = fitting.fit_orbit(tab, seed=k, target=f"speed-{k}")
         times.append((time.perf_counter() - t, r.converged, int(r.sampler.chains.shape[1])))
     res["seconds_per_fit"] = [round(t, 3) for t, _, _ in times]
     res["seconds_per_fit_median"] = float(np.median([t for t, _, _ in times]))
@@ -184,7 +185,7 @@ def bench_fig7(out: Path):
             table, _ = delay_curve(porb, asini, e, varpi, 0.3, dt=dt, sigma=sigma,
                                    seed=int(100 * e + 10 * inv_eta), name="fig7")
             for label, length in (("corrected", None), ("uncorrected", 0.0)):
-                r = fit.fit_orbit(table, seed=1, target=f"fig7-{e}-{inv_eta}", segment_length=length)
+                r = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}-{inv_eta}", segment_length=length)
                 s = r.summary
                 row = {"e_true": e, "inv_eta": inv_eta, "dt": dt, "n": r.data.n, "model": label,
                        "converged": r.converged, "seconds": r.seconds}
@@ -257,7 +258,7 @@ def bench_long(out: Path, n_seeds=8):
     for seed in range(-1, n_seeds):
         table, line = delay_curve(**truth, sigma=10.0, seed=max(seed, 0), name="long", t_ref=T0,
                                   noise=seed >= 0, remove_line=True)
-        r = fit.fit_orbit(table, seed=max(seed, 0), target="long")
+        r = fitting.fit_orbit(table, seed=max(seed, 0), target="long")
         s = r.summary
         row = {"seed": "asimov" if seed < 0 else seed, "converged": r.converged, "seconds": r.seconds,
                "p_longer_than_data": r.flags["p_longer_than_data"],
@@ -295,7 +296,7 @@ def bench_pulls(out: Path, n_orbits=60):
                  "asini": rng.uniform(60, 200), "e": rng.uniform(0.15, 0.7),
                  "varpi": rng.uniform(0, 2 * np.pi), "phi_p": rng.uniform(0, 1)}
         table, _ = delay_curve(**truth, sigma=10.0, seed=k, name="bench-pulls")
-        r = fit.fit_orbit(table, seed=k, target=f"bench-pull-{k}")
+        r = fitting.fit_orbit(table, seed=k, target=f"bench-pull-{k}")
         row = {"k": k, **truth, "converged": r.converged, "seconds": r.seconds}
         for name in ("porb", "asini", "e", "varpi", "phi_p"):
             period = {"varpi": 2 * np.pi, "phi_p": 1.0}.get(name)
@@ -333,7 +334,7 @@ def bench_pulls(out: Path, n_orbits=60):
 
 # --------------------------------------------------------------------------
 def bench_kic(out: Path):
-    from phasemod import stages
+    from phasemod.survey import stages
 
     path = REPO / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
     raw = np.loadtxt(path)
@@ -343,7 +344,7 @@ def bench_kic(out: Path):
     published = {"porb": (272.43, 0.30), "asini": (184.6, 2.5), "e": (0.467, 0.021), "varpi": (2.199, 0.043)}
     summary = {}
     for jitter in (False, True):
-        r = fit.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=jitter)
+        r = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=jitter)
         s = r.summary
         entry = {"converged": r.converged, "seconds": r.seconds, "chi2_red_formal": r.fit_stats["chi2_red"],
                  "jitter_s": s["jitter"] if jitter else 0.0}

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from phasemod import filtering, frequencies, stages
+from phasemod.photometry import filtering, frequencies
+from phasemod.survey import stages
 from phasemod.simulate import simulate_star
 
 TD = {"segment_length": 10.0, "min_coverage": 0.5, "min_segments": 10}

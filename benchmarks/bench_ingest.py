@@ -31,7 +31,7 @@ import numpy as np
 
 from phasemod.io import read_lightcurve, write_lightcurve_parquet
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD
-from phasemod.lightcurve import make_lightcurve
+from phasemod.io.canonical import make_lightcurve
 from phasemod.seeding import target_rng
 from phasemod.simulate.writers import write_kepler_fits
 

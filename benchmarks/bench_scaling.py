@@ -2,7 +2,7 @@
 
 One simulated binary (P = 20 d, a1 sin i / c = 30 s, e = 0.2, 0.2 mmag noise),
 timed through ``stages.star_time_delays`` (filter + frequencies + time delays)
-and ``fit.fit_orbit`` (MCMC), stage by stage:
+and ``fitting.fit_orbit`` (MCMC), stage by stage:
 
 * length: 1, 2, 4, 8, 12 quarters from Q2 (Q1 is only 34 d), and Q1-17, with 8 modes;
 * modes: 3, 6, 10, 15 modes (``max_modes`` equal) on quarters 1-17.
@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from phasemod import fit, stages
+from phasemod import fitting
+from phasemod.survey import stages
 from phasemod.simulate import simulate_star
 
 REPO = Path(__file__).resolve().parents[1]
@@ -39,7 +40,7 @@ def time_star(quarters: str, n_modes: int, seed: int = 1) -> dict:
     t0 = time.perf_counter()
     modes, delays, info = stages.star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), max_modes=n_modes)
     t1 = time.perf_counter()
-    result = fit.fit_orbit(delays, seed=seed, target="scaling", jitter=True)
+    result = fitting.fit_orbit(delays, seed=seed, target="scaling", jitter=True)
     t2 = time.perf_counter()
     return {"quarters": quarters, "n_points": len(lc), "span_d": float(lc["time"].iloc[-1] - lc["time"].iloc[0]),
             "n_modes": n_modes, "n_used": int(modes["use"].sum()), "delays_s": t1 - t0, "fit_s": t2 - t1,

@@ -5,11 +5,11 @@ quarterly downlink gaps, a few long safe-mode gaps and randomly flagged
 cadences; three delta Scuti modes plus 0.2 mmag white noise.  The spectrum on
 0-50 c/d at 10x oversampling (~700,000 frequencies) is computed with
 
-* phasemod.spectrum.amplitude_spectrum (finufft type-1 NUFFT), 1 and N threads;
+* phasemod.photometry.spectrum.amplitude_spectrum (finufft type-1 NUFFT), 1 and N threads;
 * astropy LombScargle(fit_mean=False, center_data=True, normalization='psd')
   with the default method (which resolves to 'fast' for a regular grid) and
   method='fast';
-* astropy's exact method ('cython') and phasemod.spectrum.dft (direct sums) on
+* astropy's exact method ('cython') and phasemod.photometry.spectrum.dft (direct sums) on
   a random subset of the grid, extrapolated to the whole grid.
 
 Accuracy is measured against the direct DFT on that subset (plus the peaks).
@@ -27,7 +27,7 @@ from astropy.timeseries import LombScargle
 
 from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.seeding import target_rng
-from phasemod.spectrum import amplitude_at, amplitude_spectrum, frequency_grid
+from phasemod.photometry.spectrum import amplitude_at, amplitude_spectrum, frequency_grid
 
 N_POINTS = 65_000
 SPAN = 1470.0  # d

@@ -129,8 +129,8 @@ def side_by_side(results: Path, seed: int = 0) -> dict:
     import bench_fit
     import bench_spectrum
 
-    from phasemod.fit import load_chains
-    from phasemod.likelihood import DelayData
+    from phasemod.fitting import load_chains
+    from phasemod.fitting.likelihood import DelayData
 
     lc = pd.read_parquet(sorted((results / "batches").glob("*/filtered.parquet"))[0])
     star = lc["target"].iloc[0]

@@ -22,7 +22,7 @@ table itself is the truth the survey is scored against
   - ``rv``: binaries with 20 RV epochs (``n_rv``);
 
 * ``hare``: a random catalogue of N systems drawn by
-  :func:`phasemod.simulate.catalogue.hare_catalogue` (singles, PB1 and PB2
+  :func:`phasemod.simulate.hares.hare_catalogue` (singles, PB1 and PB2
   binaries over P, a1 sin i / c, e, noise, amplitude and spectrum type), each
   written out as explicit columns.
 
@@ -40,7 +40,7 @@ import numpy as np
 import pandas as pd
 
 from phasemod import orbit
-from phasemod.simulate.catalogue import HareDistributions, hare_catalogue
+from phasemod.simulate.hares import HareDistributions, hare_catalogue
 
 #: Columns of the targets table (all StarSpec fields or target/source).
 COLUMNS = ["target", "source", "porb", "asini", "e", "varpi", "phi_p", "noise_mmag", "n_modes",

@@ -78,7 +78,7 @@ timedelays:
   partner_min_ratio: 0.1
 
 detect:
-  # Detection (phasemod.detect.DetectConfig): S/N of the highest time-delay
+  # Detection (phasemod.detection.DetectConfig): S/N of the highest time-delay
   # peak against the median-based noise; 4.0 flags ~0.3 per cent of simulated
   # single stars (README "Detection").  A peak needs min_cycles_binary cycles in
   # the data to be a `binary`; curvature beyond a line at curvature_alpha (F
@@ -103,7 +103,7 @@ limits:
 completeness:
   # Injection-recovery grid per target: periods [d], a1 sin i / c from
   # asini_min_factor to asini_max_factor times the threshold amplitude,
-  # injections per cell (e and angles drawn as in phasemod.completeness).
+  # injections per cell (e and angles drawn as in phasemod.detection.completeness).
   porb_min: 10.0
   porb_max: 3000.0
   n_porb: 12
@@ -111,7 +111,7 @@ completeness:
   asini_min_factor: 0.25
   asini_max_factor: 25.0
   n_per_cell: 10
-  # Whole-hound check on the light curve itself (phasemod.injection): this
+  # Whole-hound check on the light curve itself (phasemod.detection.injection): this
   # many orbits per not-detected target, a1 sin i / c between these factors times the
   # target's smallest detection limit (~2 s of CPU each).
   lightcurve_injections: 2
@@ -121,7 +121,7 @@ completeness:
   lightcurve_targets_per_batch: 2
 
 fit:
-  # MCMC orbits (phasemod.fit.fit_orbit) of `binary` targets, and of
+  # MCMC orbits (phasemod.fitting.fit_orbit) of `binary` targets, and of
   # `long_period_candidate` ones if include_long_period.  jitter: an extra
   # white-noise term fitted with the orbit (real delays scatter beyond their
   # formal errors, e.g. KIC 9651065 chi2_red ~ 8); a fit is converged when
@@ -139,7 +139,7 @@ fit:
   # Sect 4: RV files (rv_path, rv2_path in the targets table) switch on the
   # joint time-delay + RV fit; rv_jitter adds an RV white-noise term [km/s].
   # pb2: auto = split the modes between two stars from their per-mode delays
-  # (phasemod.pb2) and fit both stars when each has a mode at
+  # (phasemod.fitting.pb2) and fit both stars when each has a mode at
   # pb2_min_significance sigma; true/false force it on/off (a targets-table
   # `pulsators` column decides per star).
   rv_jitter: true

@@ -12,10 +12,10 @@ PIPE = "\\|"
 
 
 def tables():
-    from phasemod import catalogue
-    from phasemod.completeness import COMPLETENESS_COLUMNS
-    from phasemod.injection import INJECTION_COLUMNS
-    from phasemod.limits import LIMIT_COLUMNS
+    from phasemod.survey import catalogue
+    from phasemod.detection.completeness import COMPLETENESS_COLUMNS
+    from phasemod.detection.injection import INJECTION_COLUMNS
+    from phasemod.detection.limits import LIMIT_COLUMNS
 
     return {
         "targets.parquet": catalogue.TARGET_COLUMNS,

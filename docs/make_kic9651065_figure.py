@@ -12,7 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from phasemod import orbit, stages  # noqa: E402
+from phasemod import orbit
+from phasemod.survey import stages  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"

@@ -1,4 +1,4 @@
-import phasemod.rv
+import phasemod.io.rv
 
 
 rule fit:
@@ -8,7 +8,7 @@ rule fit:
         detections=batch_path("detections.parquet"),
         status=batch_path("status_detect.parquet"),
         simulated_rvs=batch_path("simulated_rvs.parquet"),
-        rv=lambda wc: phasemod.rv.batch_rv_files(
+        rv=lambda wc: phasemod.io.rv.batch_rv_files(
             TARGETS, wc.batch, config["batch_size"]
         ),
     output:

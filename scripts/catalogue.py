@@ -1,7 +1,7 @@
-"""Workflow wrapper: gather the batches into the survey catalogues (phasemod.catalogue)."""
+"""Workflow wrapper: gather the batches into the survey catalogues (phasemod.survey.catalogue)."""
 
-from phasemod import catalogue, plots
-from phasemod.batch import setup_logging
+from phasemod.survey import catalogue, plots
+from phasemod.survey.batch import setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
 

@@ -1,9 +1,9 @@
-"""Workflow wrapper: detection, limits and completeness of one batch (phasemod.stages.detect_batch)."""
+"""Workflow wrapper: detection, limits and completeness of one batch (phasemod.survey.stages.detect_batch)."""
 
 import pandas as pd
 
-from phasemod import stages
-from phasemod.batch import setup_logging
+from phasemod.survey import stages
+from phasemod.survey.batch import setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
 

@@ -1,7 +1,7 @@
-"""Workflow wrapper: high-pass filter of one batch (phasemod.stages.filter_batch)."""
+"""Workflow wrapper: high-pass filter of one batch (phasemod.survey.stages.filter_batch)."""
 
-from phasemod import stages
-from phasemod.batch import setup_logging
+from phasemod.survey import stages
+from phasemod.survey.batch import setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
 

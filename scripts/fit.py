@@ -1,9 +1,9 @@
-"""Workflow wrapper: MCMC orbits of one batch's binaries (phasemod.stages.fit_batch)."""
+"""Workflow wrapper: MCMC orbits of one batch's binaries (phasemod.survey.stages.fit_batch)."""
 
 import pandas as pd
 
-from phasemod import stages
-from phasemod.batch import setup_logging
+from phasemod.survey import stages
+from phasemod.survey.batch import setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
 

@@ -1,9 +1,9 @@
-"""Workflow wrapper: light curves of one batch of targets (phasemod.stages.ingest_batch)."""
+"""Workflow wrapper: light curves of one batch of targets (phasemod.survey.stages.ingest_batch)."""
 
 import pandas as pd
 
-from phasemod import stages
-from phasemod.batch import batch_slice, setup_logging
+from phasemod.survey import stages
+from phasemod.survey.batch import batch_slice, setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import write_table
 

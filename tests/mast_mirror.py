@@ -1,4 +1,4 @@
-"""A local stand-in for the MAST Kepler archive, for tests of phasemod.mast.
+"""A local stand-in for the MAST Kepler archive, for tests of phasemod.io.mast.
 
 :func:`build_mirror` lays simulated Kepler FITS files out as the archive does,
 ``{root}/{kic9[0:4]}/{kic9}/kplr{kic9}-{stamp}_llc.fits``, with an HTML index
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from phasemod.constants import BKJD_TO_CATALOGUE, KEPLER_LC_CADENCE
-from phasemod.lightcurve import make_lightcurve
+from phasemod.io.canonical import make_lightcurve
 from phasemod.seeding import target_rng
 
 #: URL path under which the mirror root is served (as on the real archive).

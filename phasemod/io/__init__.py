@@ -16,7 +16,7 @@ What :func:`read_lightcurve` does, in order:
 4. combines the files, sorts, drops duplicate time stamps and clips
    outliers (:mod:`~phasemod.io.clean`);
 5. checks the time span (``min_span_days``) and returns the canonical light
-   curve of :mod:`phasemod.lightcurve`.
+   curve of :mod:`phasemod.io.canonical`.
 
 Provenance (``lc.attrs["provenance"]``): every input file with its SHA-256,
 size, format and reading details; ignored files and why; the number of
@@ -24,7 +24,7 @@ points dropped by reason (``quality_flag``, ``non_finite``,
 ``duplicate_time``, ``outlier``), which with ``n_points`` adds up to
 ``n_input_rows``; the options used; notes.
 
-Every failure is an :class:`IngestError` (a :class:`~phasemod.lightcurve.LightCurveError`)
+Every failure is an :class:`IngestError` (a :class:`~phasemod.io.canonical.LightCurveError`)
 whose message names the file and the problem.
 """
 
@@ -57,7 +57,7 @@ from phasemod.io.parquet import read_parquet, write_lightcurve_parquet
 from phasemod.io.paths import detect_format, expand_paths
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD, quarter_of
 from phasemod.io.text import read_text, resolve_flux_type, resolve_time_format
-from phasemod.lightcurve import make_lightcurve, validate_lightcurve
+from phasemod.io.canonical import make_lightcurve, validate_lightcurve
 
 __all__ = [
     "read_lightcurve",

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phasemod.lightcurve import LightCurveError
+from phasemod.io.canonical import LightCurveError
 
 
 class IngestError(LightCurveError):

@@ -1,6 +1,6 @@
 """Canonical light curves as Parquet files: reader and writer.
 
-The file holds the four canonical columns (:mod:`phasemod.lightcurve`) with
+The file holds the four canonical columns (:mod:`phasemod.io.canonical`) with
 their units in the field metadata, and in the schema metadata (written by
 :func:`phasemod.tables.write_table`) a JSON record with ``schema``
 (``lightcurve/1``), the package version and ``lightcurve``: the light
@@ -18,7 +18,7 @@ import pandas as pd
 
 from phasemod import __version__
 from phasemod.io.errors import IngestError, Series
-from phasemod.lightcurve import LIGHTCURVE_COLUMNS, validate_lightcurve
+from phasemod.io.canonical import LIGHTCURVE_COLUMNS, validate_lightcurve
 from phasemod.tables import METADATA_KEY, write_table
 
 SCHEMA_NAME = "lightcurve/1"

@@ -14,11 +14,11 @@ Modules:
   of typical delta Scuti spectra.
 * :mod:`~phasemod.simulate.lightcurve`: eq 2 with the delays of eq 3, noise, PB2,
   RVs, and :func:`simulate_star`.
-* :mod:`~phasemod.simulate.catalogue`: hare catalogues from parameter distributions.
+* :mod:`~phasemod.simulate.hares`: hare catalogues from parameter distributions.
 * :mod:`~phasemod.simulate.writers`: FITS and text writers of light curves.
 """
 
-from phasemod.simulate.catalogue import (
+from phasemod.simulate.hares import (
     TRUTH_COLUMNS,
     HareDistributions,
     draw_star_spec,

@@ -30,7 +30,7 @@ import pandas as pd
 from phasemod import __version__ as PHASEMOD_VERSION
 from phasemod import orbit
 from phasemod.constants import DAY
-from phasemod.lightcurve import make_lightcurve
+from phasemod.io.canonical import make_lightcurve
 from phasemod.seeding import target_rng
 from phasemod.simulate.spectra import SPECTRUM_KINDS, make_spectrum, mode_table
 from phasemod.simulate.timestamps import DEFAULT_BARYCENTRIC_AMPLITUDE, kepler_timestamps
@@ -525,7 +525,7 @@ def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare"):
     Returns
     -------
     lc : pandas.DataFrame
-        Canonical light curve (:mod:`phasemod.lightcurve`): ``time``
+        Canonical light curve (:mod:`phasemod.io.canonical`): ``time``
         [BJD - 2400000], ``flux`` [mmag], ``flux_err`` = ``noise_mmag``,
         ``quarter``; ``lc.attrs["provenance"]`` holds the simulator version,
         seed, target and every parameter.

@@ -8,7 +8,7 @@
 * :func:`write_lightcurve_parquet`: the canonical Parquet file (from
   :mod:`phasemod.io.parquet`).
 
-All take a canonical light curve (:mod:`phasemod.lightcurve`).  Files are
+All take a canonical light curve (:mod:`phasemod.io.canonical`).  Files are
 written to a temporary name and renamed, so a crash never leaves half a file.
 """
 
@@ -25,7 +25,7 @@ from phasemod import __version__
 from phasemod.constants import BJD_REFERENCE, BKJD_OFFSET, BKJD_TO_CATALOGUE, KEPLER_LC_CADENCE
 from phasemod.io.parquet import write_lightcurve_parquet
 from phasemod.io.quarters import quarter_of
-from phasemod.lightcurve import LightCurveError, validate_lightcurve
+from phasemod.io.canonical import LightCurveError, validate_lightcurve
 from phasemod.seeding import target_rng
 
 __all__ = ["write_kepler_fits", "write_text_lightcurve", "write_lightcurve_parquet", "ARCHIVE_TIMESTAMPS"]

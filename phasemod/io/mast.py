@@ -1,0 +1,735 @@
+"""Download Kepler long-cadence light curves from the MAST archive.
+
+The archive keeps one directory per star,
+``{base_url}/{kic9[0:4]}/{kic9}/``, where ``kic9`` is the Kepler Input
+Catalogue number zero-padded to nine digits. Its HTML index lists one FITS
+file per quarter (``kplr009651065-2009131105131_llc.fits``) beside the
+short-cadence files (``*_slc.fits``), which this module skips.
+
+Downloaded files are cached as ``{cache_dir}/{kic9}/{file name}``. Every file
+is written to a temporary file in the same directory, flushed to disk and
+renamed, so a final name never holds half a file. A file is kept only if it
+opens as a FITS light curve with the expected columns. After a complete
+download a small manifest (``manifest.json``: file names and SHA-256) is
+written beside the files, so a re-run neither downloads nor lists anything
+and works without network access.
+
+Only the standard library is used for HTTP (:mod:`urllib.request`).
+
+Example
+-------
+>>> result = download_kepler_lightcurves(9651065, "cache/mast")  # doctest: +SKIP
+>>> result.paths[:1]                                              # doctest: +SKIP
+[PosixPath('cache/mast/009651065/kplr009651065-2009131105131_llc.fits')]
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import http.client
+import json
+import logging
+import os
+import re
+import socket
+import tempfile
+import threading
+import time
+import urllib.error
+import urllib.parse
+import urllib.request
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from html.parser import HTMLParser
+from pathlib import Path
+
+from phasemod import __version__
+from phasemod.io.canonical import LightCurveError
+
+#: Root of the MAST Kepler light-curve tree. The survey configuration may
+#: point elsewhere (a mirror, a local test server); this is the only place the
+#: archive's address is written down.
+DEFAULT_BASE_URL = "https://archive.stsci.edu/pub/kepler/lightcurves"
+
+#: Default (connect, read) socket timeouts [s]. The read timeout applies to
+#: each blocking read, not to the whole transfer.
+DEFAULT_TIMEOUT = (10.0, 60.0)
+#: Default number of retries after a failed request (so 1 + 4 attempts).
+DEFAULT_RETRIES = 4
+#: Default base delay of the exponential backoff [s]: waits 1, 2, 4, 8 s.
+DEFAULT_BACKOFF = 1.0
+#: Longest single wait between retries [s].
+MAX_BACKOFF = 60.0
+#: Default number of files transferred at the same time.
+DEFAULT_MAX_WORKERS = 4
+
+#: Name of the cache manifest inside ``{cache_dir}/{kic9}/``.
+MANIFEST_NAME = "manifest.json"
+
+#: Columns a usable light-curve table must have: modern MAST layout, and the
+#: legacy layout of the first public releases (2010).
+REQUIRED_COLUMNS = {
+    "modern": ("TIME", "PDCSAP_FLUX", "SAP_QUALITY"),
+    "legacy": ("BARYTIME", "AP_CORR_FLUX"),
+}
+
+#: HTTP status codes worth retrying (server overloaded or temporarily broken).
+RETRY_STATUS = frozenset({408, 425, 429, 500, 502, 503, 504})
+
+_LLC_NAME = re.compile(r"^kplr(\d{9})-(\d{13})_llc\.fits$", re.IGNORECASE)
+_CHUNK = 1 << 16
+_USER_AGENT = f"phasemod/{__version__} (Kepler light-curve download; Python urllib)"
+
+logger = logging.getLogger(__name__)
+
+
+class DownloadError(LightCurveError):
+    """A target whose light curves cannot be fetched; the message says why.
+
+    Attributes
+    ----------
+    result : DownloadResult or None
+        What was achieved before the failure (files already cached, messages).
+    """
+
+    def __init__(self, message: str, result: "DownloadResult | None" = None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class DownloadResult:
+    """Outcome of :func:`download_kepler_lightcurves` for one star.
+
+    Attributes
+    ----------
+    kic : int
+        Kepler ID.
+    url : str
+        The star's archive directory.
+    paths : list of pathlib.Path
+        Local long-cadence files that are present and valid, sorted by name
+        (i.e. by time of observation).
+    n_downloaded, n_cached, n_failed : int
+        Files fetched in this call, found valid in the cache, and not obtained.
+    sha256 : dict
+        File name -> SHA-256 hex digest of every file in ``paths``.
+    failed : dict
+        File name -> reason, for every file not obtained.
+    messages : list of str
+        Human-readable log of what happened (retries, refetches, failures).
+    """
+
+    kic: int
+    url: str
+    paths: list = field(default_factory=list)
+    n_downloaded: int = 0
+    n_cached: int = 0
+    n_failed: int = 0
+    sha256: dict = field(default_factory=dict)
+    failed: dict = field(default_factory=dict)
+    messages: list = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------------
+# Names and addresses
+# ---------------------------------------------------------------------------
+
+
+def normalize_kic(kic) -> int:
+    """Return a Kepler ID as a positive int.
+
+    Accepts ints, integral floats (as pandas reads a column with blanks) and
+    strings such as ``"9651065"``, ``"KIC 9651065"`` or ``"kplr009651065"``.
+    """
+    value = kic
+    if isinstance(kic, str):
+        text = re.sub(r"^\s*(kic|kplr)[\s_-]*", "", kic.strip(), flags=re.IGNORECASE)
+        if not text.isdigit():
+            raise DownloadError(f"not a Kepler ID: {kic!r}")
+        value = int(text)
+    else:
+        try:
+            as_float = float(kic)
+        except (TypeError, ValueError):
+            raise DownloadError(f"not a Kepler ID: {kic!r}") from None
+        if as_float != as_float or as_float != int(as_float):
+            raise DownloadError(f"not a Kepler ID: {kic!r}")
+        value = int(as_float)
+    if not 0 < value < 10**9:
+        raise DownloadError(f"Kepler ID out of range (1 to 999999999): {kic!r}")
+    return value
+
+
+def kic9(kic) -> str:
+    """The Kepler ID zero-padded to nine digits, as in archive paths."""
+    return f"{normalize_kic(kic):09d}"
+
+
+def target_url(kic, base_url: str = DEFAULT_BASE_URL) -> str:
+    """URL of the archive directory of one star (ends with ``/``)."""
+    k = kic9(kic)
+    return f"{base_url.rstrip('/')}/{k[:4]}/{k}/"
+
+
+# ---------------------------------------------------------------------------
+# Directory listing
+# ---------------------------------------------------------------------------
+
+
+class _LinkParser(HTMLParser):
+    """Collect the ``href`` of every ``<a>`` tag (html.parser is lenient)."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.hrefs: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag.lower() == "a":
+            for name, value in attrs:
+                if name.lower() == "href" and value:
+                    self.hrefs.append(value.strip())
+
+
+def _linked_names(html: str) -> list[str]:
+    """Base names of every ``<a href>`` target in an HTML page."""
+    parser = _LinkParser()
+    parser.feed(html)
+    parser.close()
+    names = []
+    for href in parser.hrefs:
+        path = urllib.parse.unquote(urllib.parse.urlsplit(href).path)
+        names.append(path.rstrip("/").rsplit("/", 1)[-1])
+    return names
+
+
+def parse_listing(html: str, kic=None) -> list[str]:
+    """Long-cadence file names linked from an archive directory index.
+
+    Parameters
+    ----------
+    html : str
+        The HTML index page. Any links are accepted (relative, absolute,
+        upper-case tags, unquoted attributes, query strings).
+    kic : int or str, optional
+        Keep only files of this star.
+
+    Returns
+    -------
+    list of str
+        Unique ``kplr{kic9}-{timestamp}_llc.fits`` base names, sorted, i.e. in
+        order of observation. Short-cadence and other files are left out.
+    """
+    want = kic9(kic) if kic is not None else None
+    names = set()
+    for name in _linked_names(html):
+        match = _LLC_NAME.match(name)
+        if match and (want is None or match.group(1) == want):
+            names.add(name)
+    return sorted(names)
+
+
+# ---------------------------------------------------------------------------
+# HTTP with separate connect and read timeouts
+# ---------------------------------------------------------------------------
+
+
+def _split_timeout(timeout) -> tuple[float, float]:
+    """(connect, read) timeouts [s] from a number or a pair."""
+    if isinstance(timeout, (int, float)):
+        return float(timeout), float(timeout)
+    connect, read = timeout
+    return float(connect), float(read)
+
+
+class _HTTPConnection(http.client.HTTPConnection):
+    """Connect with the connect timeout, then read with the read timeout."""
+
+    def __init__(self, *args, read_timeout=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._read_timeout = read_timeout
+
+    def connect(self):
+        super().connect()
+        self.sock.settimeout(self._read_timeout)
+
+
+class _HTTPSConnection(http.client.HTTPSConnection):
+    """As :class:`_HTTPConnection`, for HTTPS (handshake uses the connect timeout)."""
+
+    def __init__(self, *args, read_timeout=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._read_timeout = read_timeout
+
+    def connect(self):
+        super().connect()
+        self.sock.settimeout(self._read_timeout)
+
+
+class _HTTPHandler(urllib.request.HTTPHandler):
+    def __init__(self, read_timeout):
+        super().__init__()
+        self._read_timeout = read_timeout
+
+    def http_open(self, req):
+        return self.do_open(functools.partial(_HTTPConnection, read_timeout=self._read_timeout), req)
+
+
+class _HTTPSHandler(urllib.request.HTTPSHandler):
+    def __init__(self, read_timeout):
+        super().__init__()
+        self._read_timeout = read_timeout
+
+    def https_open(self, req):
+        conn = functools.partial(_HTTPSConnection, read_timeout=self._read_timeout, context=self._context)
+        return self.do_open(conn, req)
+
+
+class _Client:
+    """Opens URLs with the configured timeouts and retries."""
+
+    def __init__(self, timeout, retries, backoff, note):
+        self.connect_timeout, self.read_timeout = _split_timeout(timeout)
+        self.retries = int(retries)
+        self.backoff = float(backoff)
+        self.note = note
+        if self.retries < 0 or self.backoff < 0 or self.connect_timeout <= 0 or self.read_timeout <= 0:
+            raise ValueError("retries and backoff must be >= 0, timeouts > 0")
+        self._opener = urllib.request.build_opener(
+            _HTTPHandler(self.read_timeout), _HTTPSHandler(self.read_timeout)
+        )
+
+    def open(self, url):
+        """One GET request; the response must be closed by the caller."""
+        request = urllib.request.Request(url, headers={"User-Agent": _USER_AGENT})
+        return self._opener.open(request, timeout=self.connect_timeout)
+
+    def delay(self, attempt: int) -> float:
+        """Wait before retry number ``attempt`` (1, 2, ...) [s]: backoff * 2**(attempt-1)."""
+        return min(self.backoff * 2 ** (attempt - 1), MAX_BACKOFF)
+
+    def with_retries(self, what: str, action):
+        """Run ``action()``; retry transient failures with exponential backoff.
+
+        ``action`` raises :class:`_Transient` (or a network error) for failures
+        worth retrying and anything else for permanent ones. Returns its value,
+        or raises :class:`_Transient` with the last reason once retries are spent.
+        """
+        attempts = self.retries + 1
+        for attempt in range(1, attempts + 1):
+            try:
+                return action()
+            except urllib.error.HTTPError as exc:
+                exc.close()  # releases the connection of the error response
+                if exc.code not in RETRY_STATUS:
+                    raise
+                reason = f"HTTP {exc.code} {exc.reason}"
+            except _Transient as exc:
+                reason = str(exc)
+            except (OSError, http.client.HTTPException) as exc:
+                # URLError (refused, DNS), socket timeouts, resets, IncompleteRead.
+                reason = _describe(exc)
+            if attempt == attempts:
+                raise _Transient(f"{reason} (after {attempts} attempts)")
+            wait = self.delay(attempt)
+            self.note(f"{what}: {reason}; retry {attempt}/{self.retries} in {wait:.3g} s")
+            time.sleep(wait)
+
+
+class _Transient(Exception):
+    """A failure that may go away if the request is repeated."""
+
+
+class _NotLightCurve(ValueError):
+    """A file that is not a usable Kepler light curve (raised by check_kepler_fits)."""
+
+
+def _describe(exc: BaseException) -> str:
+    """Short reason for a network error."""
+    if isinstance(exc, urllib.error.URLError) and not isinstance(exc, urllib.error.HTTPError):
+        exc = exc.reason if isinstance(exc.reason, BaseException) else exc
+    if isinstance(exc, (socket.timeout, TimeoutError)):
+        return "timed out"
+    return f"{type(exc).__name__}: {exc}"
+
+
+# ---------------------------------------------------------------------------
+# Integrity
+# ---------------------------------------------------------------------------
+
+
+#: Python's warning filters are process-wide, so two transfer threads checking files at once would
+#: undo each other's ``catch_warnings`` (a checksum failure then only prints a warning): one at a time.
+_FITS_CHECK_LOCK = threading.Lock()
+
+
+def check_kepler_fits(path, name: str | None = None) -> str:
+    """Check that a file is an intact Kepler light curve and return its layout.
+
+    The file must open as FITS, be complete, pass its CHECKSUM/DATASUM
+    keywords where it has them (archive files do), and have a binary table
+    with the light-curve columns and at least one row.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A FITS file.
+    name : str, optional
+        Name to use in error messages (default: the file's own name).
+
+    Returns
+    -------
+    str
+        ``"modern"`` (TIME, PDCSAP_FLUX, SAP_QUALITY) or ``"legacy"``
+        (barytime, ap_corr_flux).
+
+    Raises
+    ------
+    ValueError
+        The message names the file and says what is wrong.
+    """
+    import io
+
+    from astropy.io import fits  # imported here: astropy is slow to import
+
+    path = Path(path)
+    label = name or path.name
+    try:
+        with _FITS_CHECK_LOCK, warnings.catch_warnings():
+            # Later filters take precedence: ignore harmless header warnings of
+            # old files, but make truncation and checksum failures errors.
+            warnings.filterwarnings("ignore")
+            for pattern in ("(?s).*truncated", "(?s).*[Cc]hecksum verification failed",
+                            "(?s).*[Dd]atasum verification failed"):
+                warnings.filterwarnings("error", message=pattern)
+            # From memory: astropy can leave a file handle open when it fails half-way.
+            with fits.open(io.BytesIO(path.read_bytes()), memmap=False, checksum=True) as hdul:
+                for hdu in hdul:
+                    _ = hdu.data  # reads everything, so a short file fails here
+                tables = [h for h in hdul[1:] if isinstance(h, fits.BinTableHDU)]
+                if not tables:
+                    raise _NotLightCurve(f"{label}: no binary-table extension")
+                table = tables[0]
+                columns = {c.upper() for c in table.columns.names}
+                for layout, required in REQUIRED_COLUMNS.items():
+                    if all(c in columns for c in required):
+                        if table.data is None or len(table.data) == 0:
+                            raise _NotLightCurve(f"{label}: light-curve table has no rows")
+                        return layout
+                raise _NotLightCurve(
+                    f"{label}: table {table.name!r} lacks the columns "
+                    f"{', '.join(REQUIRED_COLUMNS['modern'])} (or legacy "
+                    f"{', '.join(REQUIRED_COLUMNS['legacy'])}); has {sorted(columns)[:8]}"
+                )
+    except _NotLightCurve:
+        raise
+    except Warning as exc:
+        text = " ".join(str(exc).split())
+        raise ValueError(f"{label}: FITS file is corrupt or truncated ({text})") from None
+    except Exception as exc:  # astropy raises OSError, ValueError, TypeError, ... on garbage
+        text = " ".join(str(exc).split())[:200]
+        raise ValueError(
+            f"{label}: not a readable FITS file, damaged or truncated ({type(exc).__name__}: {text})"
+        ) from None
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+# ---------------------------------------------------------------------------
+# Cache manifest
+# ---------------------------------------------------------------------------
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _remove(path) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+def _read_manifest(directory: Path) -> dict | None:
+    """The cache manifest, or None if absent or unreadable (then we list again)."""
+    try:
+        manifest = json.loads((directory / MANIFEST_NAME).read_text())
+        files = manifest["files"]
+        if isinstance(files, dict) and all(_LLC_NAME.match(n) for n in files):
+            return manifest
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return None
+
+
+# ---------------------------------------------------------------------------
+# The download
+# ---------------------------------------------------------------------------
+
+
+def download_kepler_lightcurves(
+    kic,
+    cache_dir,
+    base_url: str = DEFAULT_BASE_URL,
+    timeout=DEFAULT_TIMEOUT,
+    retries: int = DEFAULT_RETRIES,
+    backoff: float = DEFAULT_BACKOFF,
+    max_workers: int = DEFAULT_MAX_WORKERS,
+    log=None,
+    refresh: bool = False,
+    allow_partial: bool = False,
+) -> DownloadResult:
+    """Fetch all long-cadence light-curve files of one Kepler star.
+
+    Parameters
+    ----------
+    kic : int or str
+        Kepler ID (``9651065``, ``"KIC 9651065"``, ...).
+    cache_dir : str or pathlib.Path
+        Cache root; files go to ``{cache_dir}/{kic9}/{file name}``.
+    base_url : str, optional
+        Root of the archive tree (default :data:`DEFAULT_BASE_URL`).
+    timeout : float or (float, float), optional
+        Socket timeouts [s]: one number for both, or (connect, read). The read
+        timeout bounds each wait for data, not the whole transfer.
+    retries : int, optional
+        Retries after a transient failure (timeout, dropped connection, HTTP
+        408/429/5xx), per request.
+    backoff : float, optional
+        Base delay [s]; retry n waits ``backoff * 2**(n-1)`` (at most
+        :data:`MAX_BACKOFF`).
+    max_workers : int, optional
+        Most files transferred at the same time.
+    log : callable or logging.Logger, optional
+        Receives progress messages (``print`` works); default: this module's logger.
+    refresh : bool, optional
+        Ignore the cache manifest and list the archive directory again (files
+        already in the cache are still not downloaded again).
+    allow_partial : bool, optional
+        Return normally when some (not all) files failed; ``n_failed`` and
+        ``failed`` say which. By default any failed file fails the target.
+
+    Returns
+    -------
+    DownloadResult
+
+    Raises
+    ------
+    DownloadError
+        The star has no long-cadence data at ``base_url`` (HTTP 404 or no
+        ``_llc.fits`` files listed), the archive kept failing after the
+        retries, or a file arrived corrupt twice. The message names the star,
+        the URL and the reason; ``exc.result`` holds what was achieved.
+    """
+    kic_int = normalize_kic(kic)
+    name9 = f"{kic_int:09d}"
+    url = target_url(kic_int, base_url)
+    directory = Path(cache_dir) / name9
+    result = DownloadResult(kic=kic_int, url=url)
+    sink = _make_sink(log)
+
+    def note(message: str) -> None:
+        message = f"KIC {kic_int}: {message}"
+        result.messages.append(message)
+        sink(message)
+
+    max_workers = int(max_workers)
+    if max_workers < 1:
+        raise ValueError("max_workers must be >= 1")
+    client = _Client(timeout, retries, backoff, note)
+
+    manifest = None if refresh else _read_manifest(directory)
+    if manifest is not None and manifest.get("complete"):
+        names = sorted(manifest["files"])
+        known = manifest["files"]
+        note(f"using cached list of {len(names)} long-cadence files ({directory / MANIFEST_NAME})")
+    else:
+        names = _list_target(client, kic_int, url, note, result)
+        known = manifest["files"] if manifest else {}
+
+    directory.mkdir(parents=True, exist_ok=True)
+    # Files already in the cache: trust a SHA-256 recorded after a verified
+    # download; check anything else as FITS before keeping it.
+    to_fetch = []
+    for name in names:
+        path = directory / name
+        if not path.is_file():
+            to_fetch.append(name)
+            continue
+        digest = _sha256(path)
+        reason = None
+        if known.get(name) != digest:
+            try:
+                check_kepler_fits(path)
+            except ValueError as exc:
+                reason = str(exc)
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            # Remove it now, so that no reader picks it up if the refetch fails.
+            note(f"cached file is unusable, fetching again: {reason}")
+            _remove(path)
+            to_fetch.append(name)
+
+    if to_fetch:
+        fetch = functools.partial(_fetch_verified, client, url, directory, note)
+        with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
+            for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
+                if reason is None:
+                    result.sha256[name] = digest
+                    result.n_downloaded += 1
+                else:
+                    result.failed[name] = reason
+                    result.n_failed += 1
+                    note(f"FAILED {name}: {reason}")
+
+    result.paths = [directory / n for n in names if n in result.sha256]
+    complete = not result.failed
+    manifest_out = {
+        "kic": kic_int,
+        "url": url,
+        "complete": complete,
+        "files": {n: result.sha256[n] for n in names if n in result.sha256},
+        "written_by": f"phasemod {__version__}",
+    }
+    _atomic_write_bytes(directory / MANIFEST_NAME, json.dumps(manifest_out, indent=1).encode())
+    note(
+        f"{len(result.paths)} of {len(names)} long-cadence files ready "
+        f"({result.n_downloaded} downloaded, {result.n_cached} cached, {result.n_failed} failed)"
+    )
+
+    if result.failed and (not allow_partial or not result.paths):
+        first = next(iter(result.failed.items()))
+        raise DownloadError(
+            f"KIC {kic_int}: {result.n_failed} of {len(names)} long-cadence files could not be "
+            f"fetched from {url}; first: {first[0]}: {first[1]}",
+            result,
+        )
+    return result
+
+
+def _make_sink(log):
+    """A function(str) that forwards messages to ``log``."""
+    if log is None:
+        return logger.info
+    if isinstance(log, logging.Logger):
+        return log.info
+    return log
+
+
+def _list_target(client: _Client, kic: int, url: str, note, result) -> list[str]:
+    """Long-cadence file names in the star's archive directory."""
+
+    def fetch_index() -> str:
+        with client.open(url) as response:
+            raw = response.read()
+            charset = response.headers.get_content_charset() or "utf-8"
+        return raw.decode(charset, errors="replace")
+
+    try:
+        html = client.with_retries(f"listing {url}", fetch_index)
+    except urllib.error.HTTPError as exc:
+        if exc.code == 404:
+            raise DownloadError(f"no Kepler long-cadence data for KIC {kic} at {url} (HTTP 404)", result)
+        raise DownloadError(f"KIC {kic}: cannot list {url}: HTTP {exc.code} {exc.reason}", result)
+    except _Transient as exc:
+        raise DownloadError(f"KIC {kic}: cannot list {url}: {exc}", result)
+    except ValueError as exc:  # malformed URL
+        raise DownloadError(f"KIC {kic}: cannot list {url}: {exc}", result)
+
+    names = parse_listing(html, kic)
+    linked = set(_linked_names(html))
+    if not names:
+        raise DownloadError(
+            f"no Kepler long-cadence data for KIC {kic} at {url}: the listing has no "
+            f"kplr{kic:09d}-*_llc.fits files ({len(linked)} other links)",
+            result,
+        )
+    n_short = sum(1 for n in linked if n.lower().endswith("_slc.fits"))
+    note(f"{url} lists {len(names)} long-cadence files (short-cadence links skipped: {n_short})")
+    return names
+
+
+def _fetch_verified(client: _Client, url: str, directory: Path, note, name: str):
+    """Download one file into the cache and check it; fetch once more if corrupt.
+
+    Returns
+    -------
+    (str or None, str or None)
+        (SHA-256, None) on success, (None, reason) on failure.
+    """
+    file_url = url + urllib.parse.quote(name)
+    final = directory / name
+    reasons = []
+    for attempt in (1, 2):
+        try:
+            tmp, digest, nbytes, seconds = client.with_retries(
+                f"{name}", functools.partial(_transfer, client, file_url, directory, name)
+            )
+        except urllib.error.HTTPError as exc:
+            return None, f"HTTP {exc.code} {exc.reason} for {file_url}"
+        except _Transient as exc:
+            return None, f"{exc} for {file_url}"
+        except ValueError as exc:
+            return None, f"{exc} for {file_url}"
+        try:
+            check_kepler_fits(tmp, name)
+        except ValueError as exc:
+            _remove(tmp)
+            reasons.append(str(exc))
+            if attempt == 1:
+                note(f"downloaded file is corrupt, fetching once more: {exc}")
+            continue
+        os.replace(tmp, final)
+        note(f"downloaded {name} ({nbytes} bytes in {seconds:.2f} s)")
+        return digest, None
+    return None, f"corrupt twice from {file_url}: {reasons[-1]}"
+
+
+def _transfer(client: _Client, file_url: str, directory: Path, name: str):
+    """One GET of ``file_url`` into a temporary file next to its final place.
+
+    Returns (temporary path, SHA-256, bytes, seconds). The temporary file is
+    fsynced; on any failure it is removed, so nothing partial stays behind.
+    """
+    start = time.monotonic()
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".part")
+    try:
+        digest = hashlib.sha256()
+        nbytes = 0
+        with os.fdopen(fd, "wb") as fh, client.open(file_url) as response:
+            expected = response.headers.get("Content-Length")
+            for block in iter(lambda: response.read(_CHUNK), b""):
+                fh.write(block)
+                digest.update(block)
+                nbytes += len(block)
+            # http.client does not complain when the server closes early.
+            if expected is not None and expected.isdigit() and nbytes != int(expected):
+                raise _Transient(f"connection closed after {nbytes} of {expected} bytes")
+            if nbytes == 0:
+                raise _Transient("empty response")
+            fh.flush()
+            os.fsync(fh.fileno())
+        return Path(tmp), digest.hexdigest(), nbytes, time.monotonic() - start
+    except BaseException:
+        _remove(tmp)
+        raise

@@ -1,0 +1,440 @@
+"""Frequency extraction: iterative prewhitening, Nyquist aliases, joint refinement.
+
+Paper Sect 2.2.1: pick the strongest peaks in 5-44 c/d from the amplitude
+spectrum of the (high-passed) light curve; among each peak's Nyquist
+reflections keep the highest (barycentric time stamps make the true peak the
+tallest, Murphy, Shibahashi & Kurtz 2013); then refine all frequencies,
+amplitudes and phases together by non-linear least squares on the full light
+curve.
+
+Extraction loop (Period04-style):
+
+1. amplitude spectrum of the residuals over the search band;
+2. the highest peak not within ``resolution_factor / T`` of an earlier pick
+   (residual power next to a prewhitened peak is not a new mode), refined to
+   the local maximum of the DFT;
+3. compare it with its Nyquist reflections ``|k nu_s +- nu|``; move to the
+   highest and flag it ``alias_ambiguous`` when the runner-up reaches
+   ``alias_ratio`` of it;
+4. stop when its S/N (against the local mean amplitude of the residual
+   spectrum) drops below ``min_snr``, or after ``max_modes`` picks;
+5. fit all picks to the data at once and subtract, so the next spectrum is
+   free of their spectral windows.
+
+Uncertainties follow Montgomery & O'Donoghue (1999):
+``sigma_nu = sqrt(6) sigma / (pi sqrt(N) A T)``, ``sigma_A = sqrt(2/N) sigma``,
+``sigma_phi = sigma_A / A``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import linalg
+
+from phasemod.photometry import spectrum
+from phasemod.constants import DAY, KEPLER_LC_CADENCE
+
+TWO_PI = 2.0 * np.pi
+
+
+def nyquist_reflections(freq, sampling_frequency, fmax):
+    """All ``|k nu_s +- nu|`` in (0, fmax], including ``freq`` itself [c/d]."""
+    ks = np.arange(0, int(np.ceil(fmax / sampling_frequency)) + 2)
+    cands = np.concatenate([ks * sampling_frequency + freq, ks * sampling_frequency - freq])
+    cands = np.abs(cands)
+    cands = cands[(cands > 0) & (cands <= fmax)]
+    return np.unique(np.round(cands, 9))
+
+
+def sinusoids(time, freqs, amps, phases, t_ref):
+    """Sum of ``A cos(2 pi nu (t - t_ref) + phi)`` [mmag]."""
+    arg = TWO_PI * np.multiply.outer(np.asarray(time) - t_ref, np.asarray(freqs)) + np.asarray(phases)
+    return np.cos(arg) @ np.asarray(amps)
+
+
+def _design(time, freqs, t_ref, cache=None):
+    """Columns cos(2 pi nu (t - t_ref)), sin(...) for each frequency, then a constant.
+
+    ``cache`` (a dict) keeps each frequency's two columns, so that the
+    prewhitening loop, which refits a growing list of fixed frequencies,
+    evaluates every cosine only once.
+    """
+    freqs = np.asarray(freqs, dtype=float)
+    m = freqs.size
+    design = np.empty((time.size, 2 * m + 1))
+    todo = [k for k, f in enumerate(freqs) if cache is None or f not in cache]
+    if todo:
+        arg = TWO_PI * np.multiply.outer(time - t_ref, freqs[todo])
+        cos, sin = np.cos(arg), np.sin(arg)
+        for col, k in enumerate(todo):
+            design[:, k], design[:, m + k] = cos[:, col], sin[:, col]
+            if cache is not None:
+                cache[freqs[k]] = (cos[:, col], sin[:, col])
+    for k in set(range(m)) - set(todo):
+        design[:, k], design[:, m + k] = cache[freqs[k]]
+    design[:, -1] = 1.0
+    return design
+
+
+def linear_fit(time, values, freqs, t_ref, return_residuals=False, cache=None):
+    """Amplitudes, phases and offset at fixed frequencies (linear least squares).
+
+    Solved through the normal equations with a Cholesky factorisation: the
+    columns (cosines and sines of resolved frequencies) are close to
+    orthogonal, and this is several times faster than an SVD for 65,000 points.
+
+    Returns
+    -------
+    amps, phases, offset[, residuals]
+        Amplitudes [input units] and phases [rad] of
+        ``A cos(2 pi nu (t - t_ref) + phi)``, the constant, and optionally
+        ``values`` minus the fitted model.
+    """
+    design = _design(time, freqs, t_ref, cache)
+    normal = design.T @ design
+    try:
+        coef = linalg.cho_solve(linalg.cho_factor(normal), design.T @ values)
+    except linalg.LinAlgError:
+        coef = np.linalg.lstsq(design, values, rcond=None)[0]
+    m = len(freqs)
+    a, b = coef[:m], coef[m : 2 * m]
+    out = (np.hypot(a, b), np.arctan2(-b, a), coef[-1])
+    return out + (values - design @ coef,) if return_residuals else out
+
+
+def nonlinear_fit(time, values, freqs, amps, phases, t_ref, max_iter=20, tol=1e-10):
+    """Refine frequencies, amplitudes and phases of all modes together.
+
+    Gauss-Newton on ``sum A_j cos(2 pi nu_j (t - t_ref) + phi_j) + c`` with the
+    normal equations (3m + 1 unknowns, so the 65,000-point Jacobian is never
+    factorised), halving a step that does not lower chi^2.  The starting values
+    from the prewhitening are close, so it converges in a few iterations.
+
+    Returns
+    -------
+    freqs, amps, phases, offset, residuals
+    """
+    m = len(freqs)
+    dt = time - t_ref
+    w_dt = TWO_PI * dt
+
+    def model_parts(p):
+        arg = np.multiply.outer(w_dt, p[:m]) + p[2 * m : 3 * m]
+        c, s = np.cos(arg), np.sin(arg)
+        return c, s, values - (c @ p[m : 2 * m] + p[-1])
+
+    p = np.concatenate([freqs, amps, phases, [0.0]]).astype(float)
+    c, s, r = model_parts(p)
+    chi2 = r @ r
+    for _ in range(max_iter):
+        a = p[m : 2 * m]
+        jac = np.empty((dt.size, 3 * m + 1))
+        np.multiply(-s * a, w_dt[:, None], out=jac[:, :m])
+        jac[:, m : 2 * m] = c
+        np.multiply(-s, a, out=jac[:, 2 * m : 3 * m])
+        jac[:, -1] = 1.0
+        step = linalg.solve(jac.T @ jac, jac.T @ r, assume_a="pos")
+        for _ in range(30):
+            trial = p + step
+            c_t, s_t, r_t = model_parts(trial)
+            if r_t @ r_t <= chi2:
+                break
+            step = 0.5 * step
+        else:
+            break
+        converged = abs(chi2 - r_t @ r_t) <= tol * chi2
+        p, c, s, r, chi2 = trial, c_t, s_t, r_t, r_t @ r_t
+        if converged:
+            break
+    f, a, ph, off = p[:m], p[m : 2 * m], p[2 * m : 3 * m], p[-1]
+    # keep amplitudes positive: A cos(x + phi) = -A cos(x + phi + pi)
+    ph = np.where(a < 0, ph + np.pi, ph)
+    return f, np.abs(a), np.mod(ph + np.pi, TWO_PI) - np.pi, off, r
+
+
+def _grid_peak(grid, amp, k):
+    """Parabolic interpolation of a grid maximum: (frequency, amplitude)."""
+    if 0 < k < grid.size - 1:
+        a, b, c = amp[k - 1], amp[k], amp[k + 1]
+        denom = a - 2 * b + c
+        if denom < 0:
+            shift = 0.5 * (a - c) / denom
+            return grid[k] + shift * (grid[1] - grid[0]), b - 0.25 * (a - c) * shift
+    return grid[k], amp[k]
+
+
+def _local_max(grid, amp, freq, half_width):
+    """Highest grid point within ``freq +- half_width``, interpolated: (frequency, amplitude)."""
+    lo, hi = np.searchsorted(grid, [freq - half_width, freq + half_width])
+    if hi <= lo:
+        return freq, 0.0
+    return _grid_peak(grid, amp, lo + int(np.argmax(amp[lo:hi])))
+
+
+def extract_frequencies(
+    time,
+    flux,
+    fmin=5.0,
+    fmax=44.0,
+    max_modes=10,
+    min_snr=10.0,
+    noise_width=2.0,
+    oversample=5,
+    cadence=KEPLER_LC_CADENCE,
+    alias_ratio=0.9,
+    resolution_factor=1.5,
+    segment_length=10.0,
+    max_picks=30,
+    picks_per_pass=8,
+):
+    """Extract pulsation modes from a high-passed light curve.
+
+    Parameters
+    ----------
+    time, flux : array_like
+        Times [d] and flux [mmag].
+    fmin, fmax : float, optional
+        Search band [c/d] (paper: 5-44).
+    max_modes : int, optional
+        At most this many modes are *used* for time delays (the strongest
+        resolvable ones).  Extraction goes on below them, to the S/N limit or
+        ``max_picks``, so that weaker modes can be subtracted from the light
+        curve before the segment fits instead of inflating their residuals.
+    min_snr : float, optional
+        Minimum amplitude signal-to-noise ratio of a pick, the noise being the
+        mean amplitude of the residual spectrum within ``noise_width`` of it.
+    noise_width : float, optional
+        Width [c/d] of the noise window.
+    oversample : int, optional
+        Oversampling of the search spectrum (1/T steps); grid peaks are
+        interpolated, and the final non-linear fit refines them fully.
+    cadence : float, optional
+        Sampling interval [d]; sets the Nyquist frequency for the alias check.
+    alias_ratio : float, optional
+        Runner-up / highest amplitude ratio above which an alias choice is
+        flagged as ambiguous.
+    resolution_factor : float, optional
+        Picks closer than this many 1/T to an earlier one are not new modes.
+    segment_length : float, optional
+        Segment length [d] of the later time-delay stage; pairs closer than
+        1 / segment_length are unresolved in a segment (they beat).
+    max_picks : int, optional
+        Cap on the number of prewhitened peaks.
+    picks_per_pass : int, optional
+        Peaks taken from one spectrum (each at least half as high as the
+        highest and 3/T from the others) before recomputing it.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per pick, strongest first: ``frequency`` [c/d],
+        ``frequency_err``, ``amplitude`` [mmag], ``amplitude_err``, ``phase``
+        [rad] (of ``A cos(2 pi nu (t - t_ref) + phi)``), ``phase_err``,
+        ``snr``, ``alias_ambiguous``, ``alias_ratio``, ``use`` (True for the
+        ``max_modes`` strongest picks that have no stronger pick, nor a Nyquist
+        reflection of one, within 1 / segment_length), ``close_pair`` (index of the nearest unresolved
+        partner or -1).  ``attrs``: ``t_ref``, ``noise`` (residual rms, mmag),
+        ``n_points``, ``time_span``.
+    """
+    time = np.asarray(time, dtype=float)
+    flux = np.asarray(flux, dtype=float)
+    t_ref = 0.5 * (time[0] + time[-1])
+    span = time[-1] - time[0]
+    resolution = 1.0 / span
+    nu_s = 1.0 / cadence
+    # The spectrum must reach every Nyquist reflection of the search band.
+    f_hi = max(fmax, nu_s - fmin) + 1.0
+    resid = flux - flux.mean()
+    freqs, flags, ratios = [], [], []
+    amps = phases = np.array([])
+    columns = {}  # cos/sin columns of the picks, computed once
+    done = False
+    while not done and len(freqs) < max_picks:
+        grid, amp = spectrum.amplitude_spectrum(time, resid, fmin=0.0, fmax=f_hi, oversample=oversample)
+        band = (grid >= fmin) & (grid <= fmax)
+        # Neither an earlier pick nor any of its Nyquist reflections is a new mode.
+        for f in freqs:
+            for c in nyquist_reflections(f, nu_s, f_hi):
+                lo, hi = np.searchsorted(grid, [c - resolution_factor * resolution, c + resolution_factor * resolution])
+                band[lo:hi] = False
+        if not band.any():
+            break
+        order = np.flatnonzero(band)[np.argsort(-amp[band])]
+        top = amp[order[0]]
+        taken = 0
+        for k in order:
+            if amp[k] < 0.5 * top or taken == picks_per_pass or len(freqs) == max_picks:
+                break
+            if taken and any(abs(grid[k] - f) < 3 * resolution for f in freqs[-taken:]):
+                continue
+            f0, a0 = _grid_peak(grid, amp, k)
+            # Nyquist ambiguity: the true frequency has the tallest peak.
+            cands = [_local_max(grid, amp, c, 2 * resolution) for c in nyquist_reflections(f0, nu_s, f_hi)]
+            cands = sorted(cands, key=lambda fa: -fa[1])
+            f_best, a_best = cands[0]
+            ratio = cands[1][1] / a_best if len(cands) > 1 else 0.0
+            if not fmin <= f_best <= fmax:
+                f_best, a_best = f0, a0
+            if any(
+                np.any(np.abs(nyquist_reflections(f, nu_s, f_hi) - f_best) < resolution_factor * resolution) for f in freqs
+            ):
+                continue  # leftover power of an earlier pick or of its alias
+            if a_best / spectrum.noise_level(grid, amp, f_best, width=noise_width) < min_snr:
+                done = taken == 0
+                break
+            freqs.append(f_best)
+            flags.append(ratio >= alias_ratio)
+            ratios.append(ratio)
+            taken += 1
+        if taken == 0:
+            break
+        amps, phases, offset, resid = linear_fit(
+            time, flux, np.array(freqs), t_ref, return_residuals=True, cache=columns
+        )
+    columns = [
+        "frequency", "frequency_err", "amplitude", "amplitude_err", "phase", "phase_err",
+        "snr", "alias_ambiguous", "alias_ratio", "use", "close_pair",
+    ]
+    if not freqs:
+        out = pd.DataFrame(columns=columns)
+        out.attrs.update(t_ref=t_ref, noise=float(np.std(resid)), n_points=int(time.size), time_span=span)
+        return out
+    freqs = np.array(freqs)
+    # Strongest resolvable picks are the modes; refine those non-linearly with
+    # the weaker picks held at their linear fit.
+    by_amp = np.argsort(-amps)
+    use = np.zeros(freqs.size, bool)
+    for rank, i in enumerate(by_amp):
+        # A segment must tell this pick from every stronger one *and from their
+        # Nyquist reflections*: within a segment a pick near the alias of a
+        # stronger one (e.g. the alias of its orbital sidelobe) is degenerate with it.
+        resolvable = all(
+            np.min(np.abs(nyquist_reflections(freqs[j], nu_s, f_hi) - freqs[i])) >= 1.0 / segment_length
+            for j in by_amp[:rank]
+        )
+        use[i] = resolvable and use.sum() < max_modes
+    others = ~use
+    base = flux - flux.mean() - (sinusoids(time, freqs[others], amps[others], phases[others], t_ref) if others.any() else 0.0)
+    f_u, a_u, ph_u, _, _ = nonlinear_fit(time, base, freqs[use], amps[use], phases[use], t_ref)
+    freqs[use] = f_u
+    a, ph, offset, resid = linear_fit(time, flux, freqs, t_ref, return_residuals=True)
+    n = time.size
+    sigma = np.std(resid, ddof=3 * len(freqs) + 1)
+    grid, amp = spectrum.amplitude_spectrum(
+        time, resid, fmin=max(fmin - noise_width, 0.0), fmax=fmax + noise_width, oversample=oversample
+    )
+    noise = spectrum.noise_level(grid, amp, freqs, width=noise_width)
+    a_err = np.sqrt(2.0 / n) * sigma
+    out = pd.DataFrame(
+        {
+            "frequency": freqs,
+            "frequency_err": np.sqrt(6.0) * sigma / (np.pi * np.sqrt(n) * a * span),
+            "amplitude": a,
+            "amplitude_err": a_err,
+            "phase": ph,
+            "phase_err": a_err / a,
+            "snr": a / noise,
+            "alias_ambiguous": flags,
+            "alias_ratio": ratios,
+            "use": use,
+        }
+    )
+    out = out.sort_values("amplitude", ascending=False, ignore_index=True)
+    out["close_pair"] = close_pairs(out["frequency"].to_numpy(), 1.0 / segment_length)
+    out.attrs.update(t_ref=t_ref, noise=float(sigma), n_points=int(n), time_span=span)
+    return out
+
+
+def close_pairs(freqs, min_separation):
+    """Index of the nearest other frequency closer than ``min_separation``, else -1."""
+    freqs = np.asarray(freqs, dtype=float)
+    out = np.full(freqs.size, -1)
+    for i, f in enumerate(freqs):
+        d = np.abs(freqs - f)
+        d[i] = np.inf
+        j = int(np.argmin(d)) if freqs.size > 1 else -1
+        if j >= 0 and d[j] < min_separation:
+            out[i] = j
+    return out
+
+
+def phase_modulation_sidelobes(
+    modes: pd.DataFrame,
+    segment_length: float,
+    tolerance: float,
+    max_mass_function: float = 5.0,
+    cadence: float = KEPLER_LC_CADENCE,
+    max_harmonic: int = 5,
+) -> np.ndarray:
+    """Which picks look like the orbit's phase-modulation sidelobes of a used mode.
+
+    A binary orbit splits every mode into a multiplet ``nu +- k nu_orb``, with
+    the same spacing for all modes and first sidelobes of relative amplitude
+    ``J1(alpha)/J0(alpha) ~ alpha/2``, ``alpha = 2 pi nu (a1 sin i / c)``.  An
+    unused pick that lies, itself or through one of its Nyquist reflections
+    (a sidelobe is often picked at its alias), within 1 / segment_length of a
+    used mode, at offset ``d``, is taken for a sidelobe if
+
+    * the same mode also has a pick (or a pick's reflection) at ``-d`` (a
+      symmetric triplet), or another used mode has one at ``+-d`` (a shared
+      spacing), within ``tolerance`` [c/d]; and
+    * the orbit it implies (P = 1/|d|, a1 sin i / c from the amplitude ratio)
+      has a mass function below ``max_mass_function`` [Msun]: a partner of
+      half the mode's amplitude a tenth of a c/d away would need thousands of
+      solar masses, and is a mode (e.g. l = 2 next to a radial mode).
+
+    A plausible pick that fails the first test but lies at ``k`` times (2 to
+    ``max_harmonic``) the spacing of a sidelobe found that way is taken for a
+    higher-order sidelobe (an eccentric orbit has power at every harmonic of
+    the orbital frequency).
+
+    Such picks must stay in the light curve for the time-delay fits (they *are*
+    the orbit's signal); other unresolved partners are better subtracted.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        One flag per row of ``modes``.
+    """
+    from phasemod.orbit import mass_function
+
+    f = modes["frequency"].to_numpy()
+    amp = modes["amplitude"].to_numpy() if "amplitude" in modes else np.ones(f.size)
+    use = modes["use"].to_numpy().astype(bool)
+    used = np.flatnonzero(use)
+    nu_s = 1.0 / cadence
+    f_hi = 2.0 * nu_s
+    reflections = [nyquist_reflections(x, nu_s, f_hi) for x in f]
+    window = 1.0 / segment_length
+    # every pick's (reflected) offset from each used mode, within a segment's resolution
+    near = {}
+    for j in used:
+        offs = np.concatenate([r - f[j] for k, r in enumerate(reflections) if k != j])
+        near[j] = offs[(np.abs(offs) > 0) & (np.abs(offs) < window)]
+    out = np.zeros(f.size, bool)
+    spacings = set()  # |d| of the sidelobes found: the orbital frequency
+    candidates = []
+    for i in np.flatnonzero(~use):
+        for j in used:
+            for d in reflections[i][np.abs(reflections[i] - f[j]) < window] - f[j]:
+                if d == 0:
+                    continue
+                asini = (amp[i] / amp[j]) * DAY / (np.pi * f[j])  # [s], from alpha ~ 2 x amplitude ratio
+                if mass_function(1.0 / abs(d), asini) > max_mass_function:
+                    continue
+                mirrored = np.any(np.abs(near[j] + d) < tolerance)
+                shared = any(np.any(np.abs(np.abs(near[k]) - abs(d)) < tolerance) for k in used if k != j)
+                if mirrored or shared:
+                    out[i] = True
+                    spacings.add(abs(float(d)))
+                else:
+                    candidates.append((i, abs(float(d))))
+    # An eccentric orbit puts sidelobes at every harmonic k nu_orb: a lone pick at an integer
+    # multiple (2..max_harmonic) of a sidelobe spacing found above is one of them.
+    for i, d in candidates:
+        for base in spacings:
+            k = round(d / base)
+            if 2 <= k <= max_harmonic and abs(d - k * base) < tolerance:
+                out[i] = True
+    return out

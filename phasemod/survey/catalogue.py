@@ -1,0 +1,250 @@
+"""Survey catalogues gathered from the per-batch tables (DESIGN.md contracts).
+
+``targets.parquet`` has exactly one row per target of the survey with its
+``status`` (``binary``, ``long_period_candidate``, ``not_detected``,
+``unsuitable``, ``failed``), the ``reason``, the stage it ended in, the
+number of modes, the segment length and the time-delay noise, plus the
+detection statistics.  ``detection_limits.parquet`` (long form over the
+period grid), ``completeness.parquet``, ``frequencies.parquet`` and
+``timedelays.parquet`` are the per-target tables stacked.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from phasemod.tables import target_row
+
+TARGET_COLUMNS = {
+    "target": ("", "target id"),
+    "status": ("", "binary | long_period_candidate | not_detected | unsuitable | failed"),
+    "stage": ("", "last stage run on the target"),
+    "reason": ("", "why the target has this status"),
+    "n_modes": ("", "number of pulsation modes used for the time delays"),
+    "segment_days": ("d", "time-delay segment length"),
+    "segment_reason": ("", "why the segment length differs from the configured one"),
+    "modes_left_out": ("c/d", "frequencies (JSON list) left out of the delays: the orbit-adapted segments do not "
+                       "resolve them from a stronger mode"),
+    "partners_fitted": ("c/d", "unresolved partner frequencies (JSON list) fitted with the modes in every segment"),
+    "n_beats_removed": ("", "beat signals of unresolved mode pairs prewhitened from the delays"),
+    "n_segments": ("", "segments in the weighted-mean time-delay curve"),
+    "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
+    "snr": ("", "S/N of the highest non-spurious time-delay peak"),
+    "fap": ("", "false-alarm probability of that peak"),
+    "peak_period": ("d", "period of that peak"),
+    "peak_amplitude": ("s", "amplitude of that peak"),
+    "noise": ("s", "noise level of the time-delay amplitude spectrum"),
+    "asini_limit_min": ("s", "smallest minimum-detectable a1 sin i / c over the period grid"),
+    "m1": ("Msun", "primary mass used for the mass limits"),
+}
+FREQUENCY_COLUMNS = {
+    "frequency": ("c/d", "mode frequency"),
+    "frequency_err": ("c/d", "1-sigma error (Montgomery & O'Donoghue 1999)"),
+    "amplitude": ("mmag", "semi-amplitude"),
+    "amplitude_err": ("mmag", "1-sigma error"),
+    "phase": ("rad", "phase of A cos(2 pi nu (t - t_ref) + phi)"),
+    "phase_err": ("rad", "1-sigma error"),
+    "snr": ("", "amplitude signal-to-noise ratio"),
+    "t_ref": ("d", "phase reference time, BJD - 2400000"),
+    "use": ("", "mode used for time delays (else prewhitened only)"),
+    "alias_ambiguous": ("", "Nyquist alias choice uncertain (runner-up close to the chosen peak)"),
+    "close_pair": ("", "index of an unresolved partner (closer than 1/segment length), -1 if none"),
+}
+#: Units of the fitted quantities (DESIGN.md); each also has _err_minus/_err_plus.
+FITTED_UNITS = {
+    "porb": ("d", "orbital period"),
+    "asini": ("s", "projected semi-major axis of the pulsator, a1 sin i / c"),
+    "e": ("", "eccentricity"),
+    "varpi": ("rad", "argument of periastron of the pulsator"),
+    "phi_p": ("", "phase of periastron, (t_p - t_ref) / P mod 1"),
+    "t_p": ("d", "time of periastron, BJD - 2400000"),
+    "gradient": ("s/d", "linear drift of the time delays (Sect 3.2)"),
+    "tau0": ("s", "time-delay offset"),
+    "jitter": ("s", "extra white noise of the time delays"),
+    "mass_function": ("Msun", "mass function f(m1, m2, sin i)"),
+    "k1": ("km/s", "RV semi-amplitude of the pulsator"),
+    "m2_min": ("Msun", "minimum companion mass (sin i = 1) for m1"),
+}
+CANDIDATE_COLUMNS = {"target": ("", "target id")}
+for _name, (_unit, _desc) in FITTED_UNITS.items():
+    CANDIDATE_COLUMNS[_name] = (_unit, f"{_desc}: posterior median")
+    CANDIDATE_COLUMNS[f"{_name}_err_minus"] = (_unit, f"{_desc}: median - 15.9th percentile")
+    CANDIDATE_COLUMNS[f"{_name}_err_plus"] = (_unit, f"{_desc}: 84.1st percentile - median")
+CANDIDATE_COLUMNS.update(
+    {
+        "t_ref": ("d", "reference time of phi_p and of the gradient, BJD - 2400000"),
+        "m1": ("Msun", "primary mass used for m2_min"),
+        "snr": ("", "detection S/N of the time-delay peak"),
+        "detection": ("", "detection status that sent the target to the fit"),
+        "rhat_max": ("", "largest split R-hat over the parameters (converged < 1.01)"),
+        "ess_min": ("", "smallest effective sample size over the parameters"),
+        "converged": ("", "R-hat and ESS targets met; never report an unconverged fit silently"),
+        "acceptance": ("", "mean Metropolis-Hastings acceptance rate"),
+        "n_segments": ("", "time-delay segments fitted"),
+        "segment_days": ("d", "segment length"),
+        "chi2_red": ("", "reduced chi^2 of the best sample with the formal errors"),
+        "p_longer_than_data": ("", "orbital period longer than the data span"),
+        "period_ambiguous": ("", "other periods fit comparably well"),
+        "prior_limited": ("", "parameters whose posterior reaches a prior bound"),
+        "errors_underestimated": ("", "formal chi^2 improbable (p < 0.001)"),
+        "jitter_fitted": ("", "a jitter term was fitted"),
+        "pulsators": ("", "1, or 2 for a PB2 system"),
+        "used_rv": ("", "radial velocities were fitted too"),
+        "fit_message": ("", "sampler convergence message and warnings"),
+    }
+)
+
+#: Joint-fit (Sect 4) columns: RVs and two pulsators (NaN where not applicable).
+JOINT_FITTED_UNITS = {
+    "gamma": ("km/s", "systemic velocity (RV fits)"),
+    "rv_jitter": ("km/s", "extra RV white noise"),
+    "asini2": ("s", "a2 sin i / c of star 2 (PB2/SB2)"),
+    "q": ("", "mass ratio m2 / m1 = a1 sin i / a2 sin i (PB2/SB2)"),
+    "k2": ("km/s", "RV semi-amplitude of star 2"),
+    "mass_function2": ("Msun", "mass function of star 2, (m1 sin i)^3 / (m1 + m2)^2"),
+    "varpi2": ("rad", "argument of periastron of star 2 (varpi + pi)"),
+    "m1_sin3i": ("Msun", "m1 sin^3 i from both orbits"),
+    "m2_sin3i": ("Msun", "m2 sin^3 i from both orbits"),
+}
+for _name, (_unit, _desc) in JOINT_FITTED_UNITS.items():
+    CANDIDATE_COLUMNS[_name] = (_unit, f"{_desc}: posterior median")
+    CANDIDATE_COLUMNS[f"{_name}_err_minus"] = (_unit, f"{_desc}: median - 15.9th percentile")
+    CANDIDATE_COLUMNS[f"{_name}_err_plus"] = (_unit, f"{_desc}: 84.1st percentile - median")
+CANDIDATE_COLUMNS.update(
+    {
+        "n_rv": ("", "radial velocities fitted (both stars)"),
+        "n_segments2": ("", "time-delay segments of star 2 fitted (PB2)"),
+        "modes_star1": ("", "modes (indices into frequencies.parquet) assigned to star 1 (PB2)"),
+        "modes_star2": ("", "modes assigned to star 2 (PB2)"),
+    }
+)
+
+TIMEDELAY_COLUMNS = {
+    "mode": ("", "mode index (the order of the used rows of frequencies.parquet) or 'mean'"),
+    "frequency": ("c/d", "mode frequency (NaN for the mean)"),
+    "time": ("d", "mean time of the segment's points, BJD - 2400000"),
+    "segment_start": ("d", "segment start, BJD - 2400000"),
+    "segment_end": ("d", "segment end, BJD - 2400000"),
+    "tau": ("s", "time delay (> 0: light arrives late)"),
+    "tau_err": ("s", "1-sigma error"),
+}
+
+
+def _concat(frames):
+    frames = [f for f in frames if len(f)]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"target": pd.Series(dtype=str)})
+
+
+def gather(tables: dict) -> dict:
+    """Stack batch tables into the survey catalogues.
+
+    Parameters
+    ----------
+    tables : dict
+        Lists of per-batch DataFrames under ``status`` (the last stage's
+        status), ``frequencies``, ``timedelays``, ``info`` (time-delay
+        choices), ``detections``, ``limits``, ``completeness``.
+
+    Returns
+    -------
+    dict
+        ``{name: (DataFrame, column metadata)}`` for ``targets``,
+        ``frequencies``, ``timedelays``, ``detection_limits``,
+        ``completeness`` and ``candidates``.
+    """
+    from phasemod.detection.completeness import COMPLETENESS_COLUMNS
+    from phasemod.detection.injection import INJECTION_COLUMNS
+    from phasemod.detection.limits import LIMIT_COLUMNS
+
+    stacked = {name: _concat(frames) for name, frames in tables.items()}
+    status, freqs, info = stacked["status"], stacked["frequencies"], stacked["info"]
+    detections, limits = stacked["detections"], stacked["limits"]
+    rows = []
+    for r in status.itertuples(index=False):
+        f = freqs[freqs["target"] == r.target] if len(freqs) else freqs
+        i, d = target_row(info, r.target), target_row(detections, r.target)
+        lim = limits[limits["target"] == r.target] if len(limits) else limits
+        left_out = json.loads(i.get("modes_left_out") or "[]")
+        rows.append(
+            {
+                "target": r.target,
+                "status": r.status,
+                "stage": r.stage,
+                "reason": r.reason,
+                "n_modes": int(f["use"].sum()) - len(left_out) if len(f) else 0,
+                "segment_days": i.get("segment_length", np.nan),
+                "segment_reason": i.get("segment_reason", ""),
+                "modes_left_out": json.dumps(left_out),
+                "partners_fitted": i.get("partners_fitted") or "[]",
+                "n_beats_removed": int(i.get("n_beats_removed", 0)),
+                "n_segments": int(d.get("n_segments", 0) or 0),
+                "td_noise": d.get("td_noise", np.nan),
+                "snr": d.get("snr", np.nan),
+                "fap": d.get("fap", np.nan),
+                "peak_period": d.get("peak_period", np.nan),
+                "peak_amplitude": d.get("peak_amplitude", np.nan),
+                "noise": d.get("noise", np.nan),
+                "asini_limit_min": float(np.min(lim["asini_limit"])) if len(lim) else np.nan,
+                "m1": d.get("m1", np.nan),
+            }
+        )
+    targets = pd.DataFrame(rows, columns=list(TARGET_COLUMNS))
+    return {
+        "targets": (targets, TARGET_COLUMNS),
+        "frequencies": (freqs, FREQUENCY_COLUMNS),
+        "timedelays": (stacked["timedelays"], TIMEDELAY_COLUMNS),
+        "detection_limits": (limits, LIMIT_COLUMNS),
+        "completeness": (stacked["completeness"], COMPLETENESS_COLUMNS),
+        "candidates": (stacked["candidates"], CANDIDATE_COLUMNS),
+        "injections": (stacked["injections"], INJECTION_COLUMNS),
+    }
+
+
+def export_table(parquet_path, out_path, format=None):
+    """Write a catalogue Parquet file as FITS or VOTable (for TOPCAT users), with units.
+
+    Parameters
+    ----------
+    parquet_path : str or Path
+        A catalogue written by :func:`phasemod.tables.write_table`.
+    out_path : str or Path
+        Output file (``.fits`` or ``.vot``/``.xml``).
+    format : {"fits", "votable"}, optional
+        Taken from the extension if not given.
+
+    Returns
+    -------
+    astropy.table.Table
+        The written table (units and descriptions from the Parquet field
+        metadata, provenance JSON under ``meta["PHASEMOD"]``).
+    """
+    from pathlib import Path
+
+    import astropy.units as u
+    import pyarrow.parquet as pq
+    from astropy.table import Table
+
+    from phasemod.tables import METADATA_KEY
+
+    arrow = pq.read_table(parquet_path)
+    frame = arrow.to_pandas()
+    for name in frame.columns:  # FITS has no object columns: strings stay strings, missing become ""
+        if frame[name].dtype == object:
+            frame[name] = frame[name].fillna("").astype(str)
+    table = Table.from_pandas(frame)
+    for field in arrow.schema:
+        meta = field.metadata or {}
+        unit = meta.get(b"unit", b"").decode()
+        if unit:
+            table[field.name].unit = u.Unit(unit.replace("Msun", "solMass"), parse_strict="warn")
+        table[field.name].description = meta.get(b"description", b"").decode()
+    raw = (arrow.schema.metadata or {}).get(METADATA_KEY, b"{}")
+    provenance = json.loads(raw)
+    table.meta["PHASEMOD"] = json.dumps({k: v for k, v in provenance.items() if k != "config"}, sort_keys=True)
+    out_path = Path(out_path)
+    fmt = format or ("fits" if out_path.suffix.lower() in (".fits", ".fit") else "votable")
+    table.write(out_path, format=fmt, overwrite=True)
+    return table

@@ -1,0 +1,255 @@
+"""Detection statistic, false alarms and classification (phasemod.detection).
+
+Single (non-binary) stars are white Gaussian time delays on a Kepler-like
+sampling (~147 ten-day segments over 1470 d, per-segment errors log-normal);
+the claims tested are the ones the catalogue makes: fewer than 1 per cent of
+single stars flagged, beats of unresolved modes rejected, orbits longer than
+the data labelled long_period_candidate, a straight-line drift never a
+detection, and the published binary KIC 9651065 found at its period.
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import load_magnitude_lightcurve, published_modes
+
+from phasemod import detection, orbit, timedelays
+from phasemod.photometry import spectrum
+
+SEG = 10.0
+
+
+def sampling(seed, **kw):
+    return detection.simulated_sampling(np.random.default_rng(seed), **kw)
+
+
+def mean_table(t, tau, err):
+    d = pd.DataFrame({"time": t, "tau": tau, "tau_err": err})
+    d.attrs["segment_length"] = SEG
+    return d
+
+
+def multimode_star(rng, t, beat_amp=0.0, orbit_kw=None, n_modes=10):
+    """Per-mode and weighted-mean delays of a star with ten modes.
+
+    Per-mode errors span 4-25 s (strong to weak modes), so the mean has ~2 s.
+    A beat (sinusoid at a random frequency 0.002-0.1 c/d) goes into one of
+    the three most precise modes only; an orbit into every mode.
+    """
+    sig = np.geomspace(4.0, 25.0, n_modes)
+    err = sig[:, None] * np.exp(0.3 * rng.standard_normal((n_modes, t.size)))
+    tau = err * rng.standard_normal(err.shape)
+    if beat_amp:
+        j = rng.integers(0, 3)
+        tau[j] += beat_amp * np.sin(2 * np.pi * rng.uniform(0.002, 0.1) * t + rng.uniform(0, 2 * np.pi))
+    if orbit_kw:
+        tau += orbit.time_delay_series(t, segment_length=SEG, **orbit_kw)
+    mean, mean_err = timedelays.weighted_mean_delay(tau, err, axis=0)
+    frames = [
+        pd.DataFrame({"mode": str(j), "time": t, "tau": tau[j], "tau_err": err[j]}) for j in range(n_modes)
+    ]
+    frames.append(pd.DataFrame({"mode": "mean", "time": t, "tau": mean, "tau_err": mean_err}))
+    d = pd.concat(frames, ignore_index=True)
+    d.attrs["segment_length"] = SEG
+    return d
+
+
+@pytest.fixture(scope="module")
+def kepler_like():
+    t, err = sampling(1)
+    return t, err, detection.DelaySearch(t, err, SEG)
+
+
+def test_search_range_runs_from_one_cycle_to_below_the_segment_nyquist(kepler_like):
+    t, _, s = kepler_like
+    assert s.fmin == pytest.approx(1.0 / (t[-1] - t[0]))
+    assert s.fmax == pytest.approx(0.5 / SEG - 1.0 / (t[-1] - t[0]))
+    assert s.freq[0] == s.fmin and s.freq[-1] <= s.fmax
+    assert 140 <= s.n <= 147  # 3 per cent of 147 segments missing
+
+
+def test_line_subtracted_spectrum_equals_phasemod_spectrum(kepler_like):
+    t, err, s = kepler_like
+    rng = np.random.default_rng(2)
+    y = err * rng.standard_normal(t.size) + 0.05 * (t - t[0]) + 3.0
+    resid = s.residuals(y)[:, 0]
+    # the weighted line fit leaves no weighted mean or gradient behind
+    w = 1 / err**2
+    assert abs(np.sum(w * resid)) < 1e-9 * np.sum(w * np.abs(resid))
+    assert abs(np.sum(w * resid * (t - t.mean()))) < 1e-9 * np.sum(w * np.abs(resid * (t - t.mean())))
+    f, a = spectrum.amplitude_spectrum(t, resid, s.fmin, s.fmax, df=s.freq[1] - s.freq[0], weights=w)
+    np.testing.assert_allclose(f, s.freq, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a, s.amplitudes(y)[:, 0], rtol=0, atol=1e-7 * a.max())
+
+
+def test_noise_level_is_the_mean_rayleigh_amplitude_of_white_noise(kepler_like):
+    # For weights 1/sigma^2 the amplitude of white noise is Rayleigh with mean sqrt(pi / sum w).
+    t, err, s = kepler_like
+    y = err[:, None] * np.random.default_rng(3).standard_normal((t.size, 500))
+    noise = s.peak_statistics(y)["noise"]
+    expected = np.sqrt(np.pi / np.sum(1 / err**2))
+    assert np.mean(noise) / expected == pytest.approx(1.0, abs=0.03)
+    assert 0.05 < np.std(noise / expected) < 0.12  # the median of ~70 independent amplitudes
+
+
+def test_single_stars_are_flagged_less_than_one_percent_of_the_time():
+    t, err = sampling(4)
+    res = detection.false_alarm_rate(t, err, SEG, n_trials=2000, rng=np.random.default_rng(5))
+    assert res["flagged"] < 0.01, res["flagged"]  # measured: ~0.3 per cent
+    # ...and the test can fail: a threshold of 3 would flag far more
+    assert np.mean(res["snr"] >= 3.0) > 0.1
+    # the analytic FAP describes the simulated tail (conservatively, within a factor 1.6)
+    s = detection.DelaySearch(t, err, SEG)
+    n_noise = detection.NOISE_EFFICIENCY * 0.85 * s.freq.size / s.config.oversample
+    for thr in (3.4, 3.8):
+        sim = np.mean(res["snr"] >= thr)
+        ana = detection.analytic_fap(thr, s.bandwidth, n_noise)
+        assert sim < ana * 1.15 + 0.003 and ana < 1.6 * sim + 0.003, (thr, sim, ana)
+    # curvature test: the F-test probability is uniform under the null
+    assert np.mean(res["curvature_fap"] < 0.05) == pytest.approx(0.05, abs=0.015)
+
+
+def test_shorter_and_denser_samplings_stay_below_one_percent():
+    for kw in ({"span": 700.0}, {"span": 1470.0, "segment_length": 5.0}):
+        t, err = sampling(6, **kw)
+        res = detection.false_alarm_rate(
+            t, err, kw.get("segment_length", SEG), n_trials=1000, rng=np.random.default_rng(7)
+        )
+        assert res["flagged"] < 0.01, (kw, res["flagged"])
+
+
+def test_analytic_fap_limits_and_inverse():
+    # Known noise, high S/N: FAP -> (1 + W sqrt(z)) exp(-z) with z = pi snr^2 / 4 (Baluev 2008).
+    z = np.pi * 5.0**2 / 4
+    assert detection.analytic_fap(5.0, 70.0) == pytest.approx((1 + 70 * np.sqrt(z)) * np.exp(-z), rel=1e-5)
+    # An estimated noise level makes a given S/N less significant.
+    assert detection.analytic_fap(4.0, 70.0, 140.0) > detection.analytic_fap(4.0, 70.0)
+    s = detection.snr_for_fap(0.01, 70.0, 140.0)
+    assert detection.analytic_fap(s, 70.0, 140.0) == pytest.approx(0.01, rel=1e-4)
+
+
+def test_beats_in_one_mode_are_rejected_but_would_be_flagged_in_the_mean_alone():
+    rng = np.random.default_rng(8)
+    t, _ = sampling(9)
+    n = 200
+    flagged, means = 0, []
+    for _ in range(n):
+        d = multimode_star(rng, t, beat_amp=15.0)
+        flagged += detection.classify(d)["status"] != "not_detected"
+        means.append(d.loc[d["mode"] == "mean", ["tau", "tau_err"]].to_numpy())
+    assert flagged <= 2, flagged  # < 1 per cent (measured 0-0.5 per cent)
+    # the same curves without the per-mode check: the beat passes as an orbit
+    tau = np.column_stack([m[:, 0] for m in means])
+    s = detection.DelaySearch(t, means[0][:, 1], SEG)
+    assert np.mean(s.evaluate(tau)["status"] != "not_detected") > 0.6
+
+
+def test_binary_with_a_beat_in_one_mode_is_found_at_its_period():
+    rng = np.random.default_rng(10)
+    t, _ = sampling(11)
+    found = 0
+    for k in range(10):
+        orb = {"porb": 173.0, "asini": 4.0, "e": 0.2, "varpi": 1.0, "tp": t[0] + 20.0 * k}
+        d = multimode_star(rng, t, beat_amp=30.0, orbit_kw=orb)
+        row = detection.classify(d)
+        found += row["status"] == "binary" and abs(row["peak_period"] / 173.0 - 1) < 0.05
+    assert found >= 9
+
+
+def test_pb2_orbit_in_antiphase_is_common_to_all_modes():
+    # Two pulsators: the companion's modes show the orbit with varpi + pi.
+    rng = np.random.default_rng(12)
+    t, _ = sampling(13)
+    orb = {"porb": 120.0, "asini": 30.0, "e": 0.3, "varpi": 2.0, "tp": t[0] + 5.0}
+    d = multimode_star(rng, t, orbit_kw=orb, n_modes=6)
+    flip = d["mode"].isin(["3", "4", "5"])
+    d.loc[flip, "tau"] = -d.loc[flip, "tau"] + 2 * orbit.time_delay_mean(30.0, 0.3, 2.0)
+    modes = detection.detect._mode_curves(d)
+    basis = detection.detect._sinusoid_basis(1 / 120.0, 0.5 * (t[0] + t[-1]))
+    assert detection.mode_consistency(modes, basis, 0.5 * (t[0] + t[-1]), t[-1] - t[0])["p"] > 1e-3
+    strict = detection.mode_consistency(modes, basis, 0.5 * (t[0] + t[-1]), t[-1] - t[0], antiphase=False)
+    assert strict["p"] < 1e-6
+
+
+def test_orbit_longer_than_the_data_is_a_long_period_candidate():
+    # Paper Table 3: P = 3017.1 d, a1 sin i / c = 589 s, e = 0.75 on a 1500-d data set.
+    t, err = sampling(14, span=1500.0)
+    rng = np.random.default_rng(15)
+    for phi_p in (0.1699, 0.5, 0.8):
+        tau = orbit.time_delay_series(
+            t, 3017.1, 589.01, 0.75, 1.6179, t[0] + phi_p * 3017.1, segment_length=SEG
+        )
+        row = detection.classify(mean_table(t, tau + err * rng.standard_normal(t.size), err))
+        assert row["status"] in ("long_period_candidate", "binary"), row["reason"]
+    # a small circular orbit with P = 2 x span shows only as curvature
+    hits = 0
+    for k in range(20):
+        tau = orbit.time_delay_series(t, 3000.0, 20.0, 0.0, 0.0, t[0] + 150.0 * k, segment_length=SEG)
+        row = detection.classify(mean_table(t, tau + err * rng.standard_normal(t.size), err))
+        hits += row["status"] == "long_period_candidate"
+    assert hits >= 19
+
+
+def test_a_straight_line_drift_alone_is_not_a_detection():
+    # Paper Sect 3.2: a wrong pulsation frequency gives a gradient, not an orbit.
+    t, err = sampling(16)
+    s = detection.DelaySearch(t, err, SEG)
+    rng = np.random.default_rng(17)
+    slopes = rng.uniform(-1.0, 1.0, 1000)  # s/d: up to 1500 s of drift over the data
+    y = 50.0 + slopes * (t[:, None] - t[0]) + err[:, None] * rng.standard_normal((t.size, 1000))
+    out = s.evaluate(y)
+    assert np.mean(out["status"] != "not_detected") < 0.01
+    assert np.mean(out["status"] == "long_period_candidate") < 0.005
+    row = detection.classify(mean_table(t, y[:, 0], err))
+    assert row["status"] == "not_detected"
+
+
+def test_classify_row_is_documented_and_typed():
+    t, err = sampling(18)
+    rng = np.random.default_rng(19)
+    tau = orbit.time_delay_series(
+        t, 300.0, 10.0, 0.1, 1.0, t[0], segment_length=SEG
+    ) + err * rng.standard_normal(t.size)
+    row = detection.classify(mean_table(t, tau, err), target="hare1", config={"n_permutations": 200})
+    assert set(row) == set(detection.DETECTION_COLUMNS)
+    assert row["status"] == "binary" and row["target"] == "hare1"
+    assert row["peak_period"] == pytest.approx(300.0, rel=0.03)
+    assert row["peak_amplitude"] == pytest.approx(10.0, rel=0.1)
+    assert row["fap"] == pytest.approx(1 / 201)  # no permutation comes close
+    assert row["fap_analytic"] < 1e-10
+    frame = pd.DataFrame([row])
+    assert frame["snr"].dtype == float and pd.api.types.is_string_dtype(frame["status"])
+    assert frame["n_segments"].dtype.kind == "i" and frame["n_spurious"].dtype.kind == "i"
+
+
+def test_permutation_fap_agrees_with_the_analytic_one_for_gaussian_noise():
+    t, err = sampling(20)
+    rng = np.random.default_rng(21)
+    s = detection.DelaySearch(t, err, SEG)
+    y = err[:, None] * rng.standard_normal((t.size, 40))
+    st = s.peak_statistics(y)
+    k = int(np.argmin(np.abs(st["snr"] - 3.3)))  # a typical, moderately high noise peak
+    perm = detection.permutation_fap(s, y[:, k], st["snr"][k], 3000, rng)
+    assert perm == pytest.approx(st["fap_analytic"][k], rel=0.5)
+
+
+def test_too_few_segments_are_unsuitable_and_bad_config_is_rejected():
+    t, err = sampling(22, span=80.0)
+    row = detection.classify(mean_table(t, err, err))
+    assert row["status"] == "unsuitable" and "segments" in row["reason"]
+    with pytest.raises(ValueError, match="unknown key"):
+        detection.DetectConfig.from_mapping({"snr_treshold": 4})
+    with pytest.raises(ValueError, match="lacks column"):
+        detection.classify(pd.DataFrame({"time": [1.0], "tau": [0.0]}))
+
+
+@pytest.mark.realdata
+def test_kic9651065_is_a_binary_at_its_published_period():
+    # Murphy et al. 2018 (PM V): P = 272.43 +- 0.30 d, a1 sin i / c = 184.6 s, e = 0.467.
+    time, flux = load_magnitude_lightcurve("kic9651065_lc.txt")
+    freqs = published_modes("kic9651065_metadata.csv")[:, 0]
+    delays = timedelays.measure_time_delays(time, flux, freqs, segment_length=SEG)
+    row = detection.classify(delays, target="KIC 9651065")
+    assert row["status"] == "binary", row["reason"]
+    assert row["peak_period"] == pytest.approx(272.4, rel=0.03)
+    assert row["n_spurious"] == 0 and row["consistency_p"] > 0.01

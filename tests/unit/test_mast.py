@@ -1,0 +1,368 @@
+"""Tests of phasemod.io.mast against a real HTTP server on 127.0.0.1 (tests/mast_mirror.py).
+
+No test touches the internet: every URL is the local mirror's, and proxy
+variables are removed so that urllib talks to 127.0.0.1 directly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mast_mirror import MastMirror, build_mirror, fake_lightcurve  # noqa: E402
+
+from phasemod.io.canonical import LightCurveError  # noqa: E402
+from phasemod.io.mast import (  # noqa: E402
+    DEFAULT_BASE_URL,
+    MANIFEST_NAME,
+    DownloadError,
+    check_kepler_fits,
+    download_kepler_lightcurves,
+    kic9,
+    normalize_kic,
+    parse_listing,
+    target_url,
+)
+
+SHARED_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+LEGACY_FITS = SHARED_DATA / "kepler" / "kplr000757076-2009166043257_llc.fits"
+
+KIC = 9651065  # three quarters
+KIC_MANY = 6780873  # eight quarters, for the concurrency test
+#: Settings for a fast test: short waits, generous read timeout (the machine is shared).
+FAST = dict(timeout=(2.0, 5.0), retries=2, backoff=0.02)
+
+
+def sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def leftovers(directory: Path) -> list[str]:
+    """Temporary (partial) files left in a cache directory."""
+    return sorted(p.name for p in directory.glob("*.part")) if directory.exists() else []
+
+
+@pytest.fixture(scope="module")
+def mirror_files(tmp_path_factory):
+    """Mirror tree on disk: {kic: [long-cadence files]} and its root."""
+    root = tmp_path_factory.mktemp("mirror")
+    stars = {
+        KIC: fake_lightcurve(KIC, quarters=(1, 2, 3)),
+        KIC_MANY: fake_lightcurve(KIC_MANY, quarters=tuple(range(1, 9))),
+    }
+    return root, build_mirror(root, stars)
+
+
+@pytest.fixture
+def mirror(mirror_files, monkeypatch):
+    for var in ("http_proxy", "https_proxy", "all_proxy", "HTTP_PROXY", "HTTPS_PROXY", "ALL_PROXY"):
+        monkeypatch.delenv(var, raising=False)
+    root, _ = mirror_files
+    with MastMirror(root) as server:
+        yield server
+
+
+@pytest.fixture
+def llc(mirror_files):
+    return mirror_files[1][KIC]
+
+
+# ---------------------------------------------------------------------------
+# Names, addresses, listings, integrity
+# ---------------------------------------------------------------------------
+
+
+def test_target_url_follows_archive_layout():
+    assert DEFAULT_BASE_URL == "https://archive.stsci.edu/pub/kepler/lightcurves"
+    assert target_url(9651065) == "https://archive.stsci.edu/pub/kepler/lightcurves/0096/009651065/"
+    assert target_url(757076, "http://x/y/") == "http://x/y/0007/000757076/"
+    for spelling in (9651065, "9651065", "KIC 9651065", "kplr009651065", 9651065.0, np.int64(9651065)):
+        assert normalize_kic(spelling) == 9651065
+        assert kic9(spelling) == "009651065"
+    for bad in ("KIC", "96x51065", 0, -5, 1e9, 9651065.5, float("nan"), None):
+        with pytest.raises(DownloadError, match="Kepler ID"):
+            normalize_kic(bad)
+
+
+def test_parse_listing_is_tolerant():
+    page = """<html><body><pre>
+    <a href="?C=N;O=D">Name</a> <a href="/pub/kepler/lightcurves/0096/">Parent</a>
+    <a href="kplr009651065-2009131105131_llc.fits">x</a>
+    <A HREF='kplr009651065-2009131105131_slc.fits'>short cadence</A>
+    <a class=f href=kplr009651065-2009166043257_llc.fits>unquoted</a>
+    <a href="https://archive.stsci.edu/pub/kepler/lightcurves/0096/009651065/kplr009651065-2009259160929_llc.fits">abs</a>
+    <a href="kplr009651065-2009131105131_llc.fits">duplicate</a>
+    <a href="kplr009651065-2009350155506_llc.fits?download=1">query</a>
+    <a href="kplr009651065-2010009091648_llc.fits.gz">gzip: not a FITS name</a>
+    <a href="kplr001234567-2009166043257_llc.fits">another star</a>
+    <a href="kplr009651065-2009166043257_lpd-targ.fits.gz">pixels</a>
+    <a name="nohref">anchor</a>
+    <p>unclosed <b>tags
+    """
+    expected = [
+        "kplr009651065-2009131105131_llc.fits",
+        "kplr009651065-2009166043257_llc.fits",
+        "kplr009651065-2009259160929_llc.fits",
+        "kplr009651065-2009350155506_llc.fits",
+    ]
+    assert parse_listing(page, 9651065) == expected
+    assert "kplr001234567-2009166043257_llc.fits" in parse_listing(page)  # no star filter
+    assert parse_listing("<html>no links</html>", 9651065) == []
+
+
+def test_check_kepler_fits_names_the_problem(tmp_path, llc):
+    assert check_kepler_fits(llc[0]) == "modern"
+    garbage = tmp_path / "kplr000000001-2009131105131_llc.fits"
+    garbage.write_bytes(b"<html>Service unavailable</html>" * 100)
+    with pytest.raises(ValueError, match=f"{garbage.name}: not a readable FITS file"):
+        check_kepler_fits(garbage)
+    # A valid FITS file without light-curve columns.
+    from astropy.io import fits
+
+    other = tmp_path / "other.fits"
+    table = fits.BinTableHDU.from_columns([fits.Column("FLUX", "E", array=np.ones(3))])
+    fits.HDUList([fits.PrimaryHDU(), table]).writeto(other)
+    with pytest.raises(ValueError, match="other.fits: table .* lacks the columns TIME, PDCSAP_FLUX"):
+        check_kepler_fits(other)
+    # One byte of the table changed: still FITS with the right columns, but the checksum fails.
+    flipped = tmp_path / "flipped.fits"
+    data = bytearray(llc[0].read_bytes())
+    data[len(data) - 2880 + 100] ^= 0xFF
+    flipped.write_bytes(bytes(data))
+    match = "flipped.fits: FITS file is corrupt .*[Cc]hecksum verification failed"
+    with pytest.raises(ValueError, match=match):
+        check_kepler_fits(flipped)
+    # Half of a real file: truncated data must not pass.
+    half = tmp_path / "half.fits"
+    data = llc[0].read_bytes()
+    half.write_bytes(data[: len(data) * 3 // 4])
+    with pytest.raises(ValueError, match="half.fits"):
+        check_kepler_fits(half)
+
+
+@pytest.mark.realdata
+def test_legacy_layout_accepted():
+    if not LEGACY_FITS.exists():
+        pytest.skip(f"shared Kepler data not found at {LEGACY_FITS}")
+    assert check_kepler_fits(LEGACY_FITS) == "legacy"
+
+
+# ---------------------------------------------------------------------------
+# Downloads against the local mirror
+# ---------------------------------------------------------------------------
+
+
+def test_downloads_all_quarters_and_skips_short_cadence(mirror, llc, tmp_path):
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    names = [p.name for p in llc]
+    assert len(names) == 3
+    assert [p.name for p in result.paths] == names
+    assert all(p.parent == tmp_path / "009651065" for p in result.paths)
+    assert (result.n_downloaded, result.n_cached, result.n_failed) == (3, 0, 0)
+    assert result.url == f"{mirror.base_url}/0096/009651065/"
+    for local, original in zip(result.paths, llc):
+        assert local.read_bytes() == original.read_bytes()
+        assert result.sha256[local.name] == sha256(original)
+    # One listing plus one request per long-cadence file; the _slc file is never asked for.
+    assert [r.name for r in mirror.records if not r.name.endswith(".fits")] == ["009651065"]
+    assert sorted(r.name for r in mirror.file_requests()) == names
+    assert not any(p.name.endswith("_slc.fits") for p in (tmp_path / "009651065").iterdir())
+    assert leftovers(tmp_path / "009651065") == []
+
+
+def test_rerun_downloads_nothing(mirror, llc, tmp_path):
+    first = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    mirror.reset_counts()
+    second = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert mirror.records == []  # the manifest makes even the listing unnecessary
+    assert (second.n_downloaded, second.n_cached) == (0, 3)
+    assert second.paths == first.paths and second.sha256 == first.sha256
+
+    # refresh: the listing is read again, still no file transfers.
+    third = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, refresh=True, **FAST)
+    assert len(mirror.records) == 1 and mirror.file_requests() == []
+    assert third.n_cached == 3
+
+    # A lost file and a damaged one are fetched again, and only those.
+    mirror.reset_counts()
+    first.paths[0].unlink()
+    first.paths[1].write_bytes(b"damaged" * 1000)
+    fourth = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert sorted(r.name for r in mirror.file_requests()) == sorted([llc[0].name, llc[1].name])
+    assert (fourth.n_downloaded, fourth.n_cached) == (2, 1)
+    assert all(sha256(p) == sha256(o) for p, o in zip(fourth.paths, llc))
+
+
+def test_slow_response_times_out_then_retry_succeeds(mirror, llc, tmp_path):
+    name = llc[1].name
+    mirror.fault(name, "slow", times=1, delay=1.5)
+    start = time.monotonic()
+    result = download_kepler_lightcurves(
+        KIC, tmp_path, base_url=mirror.base_url, timeout=(2.0, 0.4), retries=2, backoff=0.02
+    )
+    elapsed = time.monotonic() - start
+    assert result.n_downloaded == 3
+    assert [r.fault for r in mirror.file_requests(name)] == ["slow", ""]
+    assert sha256(result.paths[1]) == sha256(llc[1])
+    assert any("timed out" in m and name in m for m in result.messages)
+    # It gave up after the read timeout (0.4 s), not after the server's 1.5 s.
+    assert 0.4 <= elapsed < 1.2
+
+
+def test_dropped_connection_is_retried_without_partial_file(mirror, llc, tmp_path):
+    name = llc[0].name
+    mirror.fault(name, "drop", times=1, fraction=0.5)
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert [r.fault for r in mirror.file_requests(name)] == ["drop", ""]
+    assert sha256(result.paths[0]) == sha256(llc[0])
+    assert any("connection closed after" in m for m in result.messages)
+    assert leftovers(tmp_path / "009651065") == []
+
+
+def test_connection_dropping_every_time_leaves_no_file(mirror, llc, tmp_path):
+    name = llc[2].name
+    mirror.fault(name, "drop", times=None, fraction=0.3)
+    with pytest.raises(DownloadError, match=rf"{name}: connection closed after \d+ of \d+ bytes") as err:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert len(mirror.file_requests(name)) == 1 + FAST["retries"]
+    target = tmp_path / "009651065"
+    assert not (target / name).exists()
+    assert leftovers(target) == []
+    # The other quarters are kept, so a rerun would only fetch the missing one.
+    assert err.value.result.n_downloaded == 2 and (target / llc[0].name).exists()
+
+
+def test_missing_target_is_a_clear_error(mirror, tmp_path):
+    with pytest.raises(DownloadError) as err:
+        download_kepler_lightcurves(1234567, tmp_path, base_url=mirror.base_url, **FAST)
+    url = f"{mirror.base_url}/0012/001234567/"
+    assert str(err.value) == f"no Kepler long-cadence data for KIC 1234567 at {url} (HTTP 404)"
+    assert isinstance(err.value, LightCurveError)  # so the survey records a failed target
+    assert len(mirror.records) == 1  # a 404 is not retried
+    assert not (tmp_path / "001234567").exists()  # nothing left in the cache
+
+
+def test_server_error_retried_with_exponential_backoff(mirror, llc, tmp_path):
+    name = llc[1].name
+    mirror.fault(name, "status", times=2, code=500)
+    result = download_kepler_lightcurves(
+        KIC, tmp_path, base_url=mirror.base_url, timeout=(2.0, 5.0), retries=3, backoff=0.1
+    )
+    assert result.n_downloaded == 3
+    requests = mirror.file_requests(name)
+    assert [r.status for r in requests] == [500, 500, 200]
+    gaps = np.diff([r.start for r in requests])
+    # Waits of backoff * 2**(n-1): 0.1 s then 0.2 s (plus request time).
+    assert 0.1 <= gaps[0] < 0.25 and 0.2 <= gaps[1] < 0.35
+    assert sum("HTTP 500" in m for m in result.messages) == 2
+
+
+def test_server_error_that_persists_fails_the_target(mirror, llc, tmp_path):
+    name = llc[1].name
+    mirror.fault(name, "status", times=None, code=503)
+    with pytest.raises(DownloadError, match=rf"{name}: HTTP 503 .*\(after 3 attempts\)") as err:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert [r.status for r in mirror.file_requests(name)] == [503, 503, 503]
+    assert err.value.result.failed.keys() == {name}
+    assert not (tmp_path / "009651065" / name).exists()
+
+    # With allow_partial the survey could go on with the quarters it has.
+    partial = download_kepler_lightcurves(
+        KIC, tmp_path, base_url=mirror.base_url, allow_partial=True, **FAST
+    )
+    assert (partial.n_cached, partial.n_failed) == (2, 1)
+    assert [p.name for p in partial.paths] == [llc[0].name, llc[2].name]
+
+
+def test_listing_server_error_fails_clearly(mirror, tmp_path):
+    mirror.fault("009651065", "status", times=None, code=500)
+    with pytest.raises(DownloadError, match=r"KIC 9651065: cannot list http://127\.0\.0\.1:\d+/.*HTTP 500"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert len(mirror.records) == 1 + FAST["retries"]
+
+
+def test_corrupt_file_is_fetched_once_more(mirror, llc, tmp_path):
+    name = llc[0].name
+    mirror.fault(name, "garbage", times=1)
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert [r.fault for r in mirror.file_requests(name)] == ["garbage", ""]
+    assert sha256(result.paths[0]) == sha256(llc[0])
+    assert any("corrupt, fetching once more" in m for m in result.messages)
+
+
+def test_flipped_byte_caught_by_checksum_and_refetched(mirror, llc, tmp_path):
+    name = llc[2].name
+    mirror.fault(name, "flip", times=1)
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert [r.fault for r in mirror.file_requests(name)] == ["flip", ""]
+    assert sha256(result.paths[2]) == sha256(llc[2])
+    assert any("checksum verification failed" in m.lower() and name in m for m in result.messages)
+
+
+def test_corrupt_twice_fails_the_target(mirror, llc, tmp_path):
+    name = llc[0].name
+    mirror.fault(name, "garbage", times=None)
+    with pytest.raises(DownloadError, match=rf"{name}: corrupt twice from .*not a readable FITS file") as err:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert len(mirror.file_requests(name)) == 2  # HTTP worked: no retries, one refetch
+    assert ".part" not in str(err.value)  # names the archive file, not the temporary one
+    assert not (tmp_path / "009651065" / name).exists()
+    assert leftovers(tmp_path / "009651065") == []
+
+
+@pytest.mark.parametrize("workers", [1, 3])
+def test_parallel_transfers_are_bounded(mirror, mirror_files, tmp_path, workers):
+    mirror.state.latency = 0.1  # each FITS response takes >= 0.1 s
+    start = time.monotonic()
+    result = download_kepler_lightcurves(
+        KIC_MANY, tmp_path, base_url=mirror.base_url, max_workers=workers, **FAST
+    )
+    elapsed = time.monotonic() - start
+    assert result.n_downloaded == 8
+    assert len(mirror.file_requests()) == 8
+    assert mirror.max_concurrent <= workers
+    if workers == 1:
+        assert elapsed >= 8 * 0.1
+    else:
+        assert mirror.max_concurrent >= 2  # transfers really overlapped
+        assert elapsed < 8 * 0.1  # and that saved time
+
+
+def test_cached_legacy_file_is_accepted(mirror, tmp_path):
+    """A mirror holding a real 2010 legacy-layout file: downloaded and kept."""
+    if not LEGACY_FITS.exists():
+        pytest.skip(f"shared Kepler data not found at {LEGACY_FITS}")
+    root = tmp_path / "legacy_mirror"
+    star = root / "0007" / "000757076"
+    star.mkdir(parents=True)
+    shutil.copyfile(LEGACY_FITS, star / LEGACY_FITS.name)
+    (star / "index.html").write_text(f'<a href="{LEGACY_FITS.name}">{LEGACY_FITS.name}</a>')
+    with MastMirror(root) as server:
+        result = download_kepler_lightcurves(757076, tmp_path / "cache", base_url=server.base_url, **FAST)
+    assert [p.name for p in result.paths] == [LEGACY_FITS.name]
+    assert result.sha256[LEGACY_FITS.name] == sha256(LEGACY_FITS)
+    manifest = (tmp_path / "cache" / "000757076" / MANIFEST_NAME).read_text()
+    assert sha256(LEGACY_FITS) in manifest
+
+
+def test_downloaded_files_read_back_as_the_written_light_curve(mirror, mirror_files, tmp_path):
+    """End to end: archive layout -> download -> phasemod.io reader gives back the injected times and flux."""
+    from phasemod.io import read_lightcurve
+
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    lc = read_lightcurve([str(p) for p in result.paths], clip_sigma=None, min_span_days=0.0)
+    truth = fake_lightcurve(KIC, quarters=(1, 2, 3))
+    np.testing.assert_allclose(lc["time"], truth["time"], rtol=0, atol=1e-8)  # days
+    assert list(np.unique(lc["quarter"])) == [1, 2, 3]
+    for q in (1, 2, 3):
+        got = lc.loc[lc["quarter"] == q, "flux"].to_numpy()
+        want = truth.loc[truth["quarter"] == q, "flux"].to_numpy()
+        # The reader renormalises each quarter to its median flux; float32 flux in the FITS.
+        np.testing.assert_allclose(got - np.median(got), want - np.median(want), atol=1e-3)  # mmag

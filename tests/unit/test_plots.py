@@ -1,0 +1,111 @@
+"""Figures: files are written and show exactly the table values (phasemod.survey.plots)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from phasemod import detection
+from phasemod.detection import completeness, limits
+from phasemod.survey import plots
+from phasemod.constants import MJUP_IN_MSUN
+
+SEG = 10.0
+
+
+def star(seed, scale=1.0):
+    rng = np.random.default_rng(seed)
+    t, err = detection.simulated_sampling(rng)
+    d = pd.DataFrame({"time": t, "tau": scale * err * rng.standard_normal(t.size), "tau_err": scale * err})
+    d.attrs["segment_length"] = SEG
+    return d
+
+
+@pytest.fixture(scope="module")
+def survey():
+    lims, cells = [], []
+    for k, scale in enumerate((0.5, 1.0, 3.0)):
+        d = star(k, scale)
+        name = f"t{k}"
+        row = detection.classify(d, target=name)
+        c, _ = completeness.inject_and_recover(d, detection=row, target=name, config={"n_per_cell": 4})
+        lim = limits.detection_limits(d, target=name, detection=row)
+        lims.append(limits.add_completeness_limits(lim, completeness.completeness_contour(c)))
+        cells.append(c)
+    return pd.concat(lims, ignore_index=True), pd.concat(cells, ignore_index=True)
+
+
+def line(fig, gid):
+    found = [a for ax in fig.axes for a in ax.get_children() if a.get_gid() == gid]
+    assert len(found) == 1, f"no single artist with gid {gid!r}"
+    return found[0]
+
+
+def written(path):
+    assert path.exists() and path.stat().st_size > 2000
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_detection_limit_figure_shows_the_table(survey, tmp_path):
+    lims, _ = survey
+    path = tmp_path / "limits" / "t1.png"
+    fig = plots.plot_detection_limit(lims, path, target="t1")
+    written(path)
+    rows = lims[lims["target"] == "t1"].sort_values("porb")
+    finite = np.isfinite(rows["m2_limit"])
+    xy = line(fig, "m2_limit").get_xydata()
+    np.testing.assert_allclose(xy[:, 0], rows.loc[finite, "porb"])
+    np.testing.assert_allclose(xy[:, 1], rows.loc[finite, "m2_limit"] / MJUP_IN_MSUN)
+    c50 = rows[np.isfinite(rows["m2_limit_c50"])]
+    np.testing.assert_allclose(
+        line(fig, "m2_limit_c50").get_xydata()[:, 1], c50["m2_limit_c50"] / MJUP_IN_MSUN
+    )
+    band = line(fig, "brown_dwarfs")  # a Rectangle in (axes x, data y)
+    assert band.get_y() == pytest.approx(13.0) and band.get_y() + band.get_height() == pytest.approx(80.0)
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+
+
+def test_completeness_map_shows_the_fractions(survey, tmp_path):
+    lims, cells = survey
+    path = tmp_path / "t2_completeness.png"
+    fig = plots.plot_completeness(cells, path, target="t2", limits=lims)
+    written(path)
+    c = cells[cells["target"] == "t2"]
+    mesh = np.ma.filled(line(fig, "completeness").get_array(), np.nan).reshape(10, 12)
+    for r in c.itertuples():
+        i = np.searchsorted(np.sort(c["asini_lo"].unique()), r.asini_lo)
+        j = np.searchsorted(np.sort(c["porb_lo"].unique()), r.porb_lo)
+        assert mesh[i, j] == r.fraction
+    con = completeness.completeness_contour(c)
+    con = con[np.isfinite(con["asini"])]
+    np.testing.assert_allclose(line(fig, "contour").get_xydata()[:, 1], con["asini"])
+    lim = lims[(lims["target"] == "t2") & np.isfinite(lims["asini_limit"])]
+    np.testing.assert_allclose(line(fig, "asini_limit").get_xydata()[:, 1], lim["asini_limit"])
+
+
+def test_survey_figure_shows_every_target_and_the_median(survey, tmp_path):
+    lims, _ = survey
+    path = tmp_path / "survey.png"
+    fig = plots.plot_survey_limits(lims, path)
+    written(path)
+    for name in ("t0", "t1", "t2"):
+        rows = lims[(lims["target"] == name) & np.isfinite(lims["m2_limit"])]
+        np.testing.assert_allclose(
+            line(fig, f"target:{name}").get_xydata()[:, 1], rows["m2_limit"] / MJUP_IN_MSUN
+        )
+    med = lims[np.isfinite(lims["m2_limit"])].groupby("porb")["m2_limit"].median() / MJUP_IN_MSUN
+    np.testing.assert_allclose(line(fig, "median").get_xydata()[:, 1], med.to_numpy())
+    # noisier targets have higher limits: t2 (3x noise) above t0 (0.5x) everywhere
+    y0 = line(fig, "target:t0").get_xydata()[:, 1]
+    y2 = line(fig, "target:t2").get_xydata()[:, 1]
+    assert np.all(y2 > y0)
+
+
+def test_ambiguous_or_empty_tables_are_errors(survey, tmp_path):
+    lims, _ = survey
+    with pytest.raises(ValueError, match="say which one"):
+        plots.plot_detection_limit(lims, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="no rows"):
+        plots.plot_detection_limit(lims, tmp_path / "x.png", target="nope")
+    with pytest.raises(ValueError, match="empty"):
+        plots.plot_survey_limits(lims.iloc[:0], tmp_path / "y.png")

@@ -1,0 +1,165 @@
+"""Segment-length choice (paper Fig 1), mode crowding and beat signals (Sect 3.1.2)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from phasemod import timedelays
+from phasemod.photometry import frequencies
+from phasemod.survey import stages
+from phasemod.simulate import simulate_star
+from phasemod.simulate.timestamps import kepler_timestamps
+
+TD_OPTIONS = {"segment_length": 10.0, "min_coverage": 0.5, "min_segments": 10}
+
+
+def run_hound(spec, seed, target, **options):
+    lc, truth = simulate_star(spec, seed=seed, target=target)
+    modes = frequencies.extract_frequencies(lc["time"], lc["flux"], max_modes=10)
+    delays, info = stages.delays_for_target(lc, modes.assign(t_ref=modes.attrs["t_ref"]), {**TD_OPTIONS, **options})
+    return lc, truth, modes, delays, info
+
+
+def test_commensurate_segments_leave_phase_gaps_and_are_replaced():
+    # Paper Fig 1: P = 40.00 d with 10.00-d segments samples only four orbital phases.
+    time, _ = kepler_timestamps()
+    mids = time[0] + 10.0 * (np.arange(140) + 0.5)
+    assert timedelays.largest_phase_gap(mids, 40.0) == pytest.approx(0.25, abs=1e-6)
+    length, reason = timedelays.choose_segment_length(time, 40.0, 10.0)
+    assert length != 10.0 and 8.5 <= length <= 11.5 and "commensurate" in reason
+    new_mids = time[0] + length * (np.arange(int(1470 / length)) + 0.5)
+    assert timedelays.largest_phase_gap(new_mids, 40.0) <= 0.1
+    # the paper's alternative, 9.92 d, is indeed much better than 10.00 d
+    alt = time[0] + 9.92 * (np.arange(148) + 0.5)
+    assert timedelays.largest_phase_gap(alt, 40.0) < 0.1
+
+
+def test_non_commensurate_default_is_kept_and_short_orbits_get_short_segments():
+    time, _ = kepler_timestamps()
+    assert timedelays.choose_segment_length(time, 272.4, 10.0) == (10.0, "")
+    length, reason = timedelays.choose_segment_length(time, 9.15, 10.0, min_length=1.4)
+    assert length == pytest.approx(9.15 * 0.25) and "short orbit" in reason
+    # never shorter than the mode separations allow
+    length, _ = timedelays.choose_segment_length(time, 4.0, 10.0, min_length=3.0)
+    assert length == 3.0
+
+
+def test_short_orbit_found_and_segments_shortened_automatically():
+    spec = dict(porb=12.5, asini=15.0, e=0.1, varpi=1.0, phi_p=0.2, noise_mmag=0.2, modes=[(14.2, 3.0, 0.0), (17.9, 2.0, 1.0), (21.3, 1.5, 2.0)])
+    _, truth, _, delays, info = run_hound(spec, 4, "short")
+    assert info["period_estimate"] == pytest.approx(12.5, rel=0.01)
+    assert info["segment_length"] <= info["period_estimate"] / 4 + 1e-9  # 1/eta >= 4
+
+
+@pytest.fixture(scope="module")
+def crowded_single():
+    # The paper's crowding experiment: l = 0..4, no binarity, no noise but a little.
+    spec = dict(spectrum="typical", l_max=4, n_modes=None, noise_mmag=0.02, quarters="0-17")
+    return run_hound(spec, 11, "crowded", auto_segment=False)
+
+
+def test_crowded_single_star_shows_no_shared_orbit(crowded_single):
+    _, _, modes, delays, info = crowded_single
+    assert modes["close_pair"].ge(0).any(), "the l=2 modes should form unresolved pairs"
+    period, amp, snr = timedelays.dominant_period(delays)
+    assert not snr >= 5.0, f"spurious orbit at {period} d (S/N {snr})"
+
+
+def test_unresolved_partners_are_subtracted_and_beats_removed(crowded_single):
+    lc, _, modes, delays, info = crowded_single
+    # Subtracting the unresolved l=2 partners before the segment fits makes the
+    # delays far quieter than measuring the used modes alone.
+    used = modes[modes["use"]]
+    plain = timedelays.measure_time_delays(
+        lc["time"], lc["flux"], used["frequency"], 10.0, t_ref=modes.attrs["t_ref"], reference_phases=used["phase"]
+    )
+    plain_noise = plain.loc[plain["mode"] == "mean", "tau"].std()
+    stage_noise = delays.loc[delays["mode"] == "mean", "tau"].std()
+    assert stage_noise < 0.5 * plain_noise
+
+
+def test_beat_in_one_mode_is_prewhitened_but_an_orbit_is_not():
+    rng = np.random.default_rng(2)
+    t = 55000 + 10.0 * np.arange(147) + 5.0
+    err = np.full(t.size, 2.0)
+    orbit_signal = 30.0 * np.sin(2 * np.pi * t / 300.0)
+    beat = 25.0 * np.sin(2 * np.pi * 0.03 * t)  # mode 0 beats with a partner 0.03 c/d away
+    rows = []
+    for j, extra in enumerate([beat, 0.0, 0.0]):
+        tau = orbit_signal + extra + rng.normal(0, 2.0, t.size)
+        rows.append(pd.DataFrame({"mode": str(j), "time": t, "tau": tau, "tau_err": err}))
+    m, e = timedelays.weighted_mean_delay(np.array([r["tau"] for r in rows]), np.array([r["tau_err"] for r in rows]))
+    rows.append(pd.DataFrame({"mode": "mean", "time": t, "tau": m, "tau_err": e}))
+    delays = pd.concat(rows, ignore_index=True)
+    delays.attrs["segment_length"] = 10.0
+    modes = pd.DataFrame(
+        {
+            "frequency": [15.0, 18.0, 21.0, 15.03, 18.0 + 1 / 300.0],
+            "use": [True, True, True, False, False],
+        }
+    )
+    cleaned, actions = timedelays.remove_beat_signals(delays, modes)
+    assert [a["mode"] for a in actions] == ["0"]
+    assert actions[0]["beat_frequency"] == pytest.approx(0.03)
+    assert actions[0]["amplitude"] == pytest.approx(25.0, rel=0.1)
+    mode0 = cleaned[cleaned["mode"] == "0"]
+    assert np.std(mode0["tau"] - orbit_signal) < 3.0  # beat gone, orbit kept
+    # the partner of mode 1 at the orbital frequency is shared by all modes: untouched
+    mode1 = cleaned[cleaned["mode"] == "1"]
+    np.testing.assert_array_equal(mode1["tau"], delays.loc[delays["mode"] == "1", "tau"])
+
+
+def test_phase_modulation_sidelobes_recognised():
+    nu_orb = 1 / 300.0
+    modes = pd.DataFrame(
+        {
+            "frequency": [15.0, 18.0, 15.0 + nu_orb, 15.0 - nu_orb, 18.0 + nu_orb, 21.0, 21.04, 18.04],
+            "amplitude": [3.0, 2.0, 0.1, 0.1, 0.08, 2.0, 1.5, 1.0],
+            "use": [True, True, False, False, False, True, False, False],
+        }
+    )
+    flags = frequencies.phase_modulation_sidelobes(modes, 10.0, tolerance=1e-4)
+    # the triplet of 15.0 and the matching sidelobe of 18.0 are the orbit's; the
+    # strong partners of 21.0 and 18.0 at a shared 0.04 c/d spacing would need a
+    # mass function of thousands of Msun: modes, to be subtracted
+    np.testing.assert_array_equal(flags, [False, False, True, True, True, False, False, False])
+    # an eccentric orbit's lone higher-order sidelobe (at 3 nu_orb, no partner at -3 nu_orb or on
+    # another mode) is recognised through the first sidelobes' spacing; a lone pick at 2.5 nu_orb is not
+    extra = pd.DataFrame({"frequency": [18.0 - 3 * nu_orb, 15.0 + 2.5 * nu_orb], "amplitude": [0.02, 0.02],
+                          "use": [False, False]})
+    flags = frequencies.phase_modulation_sidelobes(pd.concat([modes, extra], ignore_index=True), 10.0,
+                                                   tolerance=1e-4)
+    assert flags[-2] and not flags[-1]
+
+
+def _orbit_scale(delays, info, porb, asini, e, varpi, tp, mode="mean"):
+    """Least-squares scale of the delays against the true segment-averaged orbit, and rms / error."""
+    from phasemod.fitting.likelihood import segment_mean_delay
+
+    g = delays[delays["mode"] == mode]
+    t, tau, err = g["time"].to_numpy(), g["tau"].to_numpy(), g["tau_err"].to_numpy()
+    model = segment_mean_delay(t, porb, asini, e, varpi, tp, info["segment_length"])
+    design = np.column_stack([model, np.ones_like(t), t - t.mean()]) / err[:, None]
+    coef = np.linalg.lstsq(design, tau / err, rcond=None)[0]
+    resid = tau / err - design @ coef
+    return coef[0], float(np.sqrt(np.mean(resid**2)))
+
+
+def test_strong_phase_modulation_with_crowded_modes_gives_unbiased_delays():
+    """The default survey's 720-d hare (10 modes, l <= 2, a1 sin i / c = 250 s, e = 0.3).
+
+    Two of its strong modes have an unresolved partner (25.381 / 25.439 and 28.784 / 28.865 c/d),
+    and the eccentric orbit puts sidelobes at 2 and 3 times the orbital frequency, one picked at
+    its Nyquist alias.  Subtracting those at fixed phases biased the weighted-mean delays low by
+    4 per cent with chi2_red ~ 50; fitting the partners in every segment and keeping the
+    harmonic sidelobes leaves the delays on the true orbit.
+    """
+    orbit = dict(porb=720.0, asini=250.0, e=0.3, varpi=4.0, phi_p=0.6)
+    spec = dict(orbit, noise_mmag=0.2, n_modes=10, spectrum="typical", l_max=2, pulsators=1)
+    _, truth, _, delays, info = run_hound(spec, 2016, "hare_long")
+    assert len(info["partners_fitted"]) == 2
+    args = (orbit["porb"], orbit["asini"], orbit["e"], orbit["varpi"], truth["tp"])
+    scale, chi = _orbit_scale(delays, info, *args)
+    assert scale == pytest.approx(1.0, abs=0.01) and chi < 1.5, (scale, chi)
+    for mode in pd.unique(delays["mode"]):
+        assert _orbit_scale(delays, info, *args, mode=mode)[1] < 1.5, mode  # no mode beats
