@@ -48,6 +48,7 @@ from phasemod.fitting.likelihood import DelayData  # noqa: E402
 from phasemod.validation.scoring import pull  # noqa: E402
 from phasemod.seeding import target_rng  # noqa: E402
 from phasemod.simulate.delays import T0, delay_curve  # noqa: E402
+from phasemod.timedelays.hound import star_time_delays
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -334,13 +335,12 @@ def bench_pulls(out: Path, n_orbits=60):
 
 # --------------------------------------------------------------------------
 def bench_kic(out: Path):
-    from phasemod.survey import stages
 
     path = REPO / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
     raw = np.loadtxt(path)
     time_, flux = raw[:, 0], -1e3 * (raw[:, 1] - np.median(raw[:, 1]))
     # the delays exactly as the survey makes them
-    _, delays, _ = stages.star_time_delays(time_, flux, max_modes=9)
+    _, delays, _ = star_time_delays(time_, flux, {"frequencies": {"max_modes": 9}})
     published = {"porb": (272.43, 0.30), "asini": (184.6, 2.5), "e": (0.467, 0.021), "varpi": (2.199, 0.043)}
     summary = {}
     for jitter in (False, True):

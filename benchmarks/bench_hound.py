@@ -11,10 +11,11 @@ import numpy as np
 import pandas as pd
 
 from phasemod.photometry import filtering, frequencies
-from phasemod.survey import stages
 from phasemod.simulate import simulate_star
+from phasemod.config import defaults
+from phasemod.timedelays.hound import target_time_delays
 
-TD = {"segment_length": 10.0, "min_coverage": 0.5, "min_segments": 10}
+TD = defaults("timedelays")  # the survey's time-delay settings
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
 
 
@@ -28,7 +29,7 @@ def hound(name, time_, flux):
     hp, t_filter = timed(lambda: filtering.highpass_lightcurve(time_, flux))
     modes, t_freq = timed(lambda: frequencies.extract_frequencies(time_, hp, max_modes=10))
     lc = pd.DataFrame({"time": time_, "flux": hp})
-    (delays, info), t_td = timed(lambda: stages.delays_for_target(lc, modes.assign(t_ref=modes.attrs["t_ref"]), TD))
+    (delays, info), t_td = timed(lambda: target_time_delays(lc["time"], lc["flux"], modes.assign(t_ref=modes.attrs["t_ref"]), TD))
     total = t_filter + t_freq + t_td
     print(
         f"{name:28s} {time_.size:7d} {int(modes['use'].sum()):3d}/{len(modes):2d} "

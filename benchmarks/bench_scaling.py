@@ -27,8 +27,8 @@ import numpy as np
 import pandas as pd
 
 from phasemod import fitting
-from phasemod.survey import stages
 from phasemod.simulate import simulate_star
+from phasemod.timedelays.hound import star_time_delays
 
 REPO = Path(__file__).resolve().parents[1]
 ORBIT = dict(porb=20.0, asini=30.0, e=0.2, varpi=1.0, phi_p=0.3, noise_mmag=0.2, spectrum="typical", l_max=1)
@@ -38,7 +38,7 @@ def time_star(quarters: str, n_modes: int, seed: int = 1) -> dict:
     """Seconds of each step for one simulated star."""
     lc, _ = simulate_star(dict(ORBIT, quarters=quarters, n_modes=n_modes), seed=seed, target=f"scal_{quarters}")
     t0 = time.perf_counter()
-    modes, delays, info = stages.star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), max_modes=n_modes)
+    modes, delays, info = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), {"frequencies": {"max_modes": n_modes}})
     t1 = time.perf_counter()
     result = fitting.fit_orbit(delays, seed=seed, target="scaling", jitter=True)
     t2 = time.perf_counter()

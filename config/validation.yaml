@@ -17,8 +17,8 @@ simulate:
 validation:
   report: docs/validation.md
   figures: docs/validation
-completeness:
+injections:
   # The whole-hound light-curve injections (~2 s each per not-detected target)
   # feed completeness maps, not the classification scored here: off to keep the
   # validation run within ~30 min on 2 cores.
-  lightcurve_injections: 0
+  per_target: 0

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from phasemod import orbit
-from phasemod.survey import stages  # noqa: E402
+from phasemod.timedelays.hound import star_time_delays
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
@@ -24,7 +24,7 @@ PUBLISHED = dict(porb=272.43, asini=184.6, e=0.467, varpi=2.199, tp=55128.3)  # 
 def main():
     data = np.loadtxt(DATA)
     time, flux = data[:, 0], -1e3 * (data[:, 1] - np.median(data[:, 1]))
-    _, delays, info = stages.star_time_delays(time, flux, max_modes=9)
+    _, delays, info = star_time_delays(time, flux, {"frequencies": {"max_modes": 9}})
     mean = delays[delays["mode"] == "mean"]
     t_model = np.linspace(time[0], time[-1], 3000)
     model = orbit.time_delay_series(t_model, **PUBLISHED, segment_length=info["segment_length"])

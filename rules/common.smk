@@ -1,27 +1,24 @@
-# Config, targets table and batching shared by every stage.
-import math
-
-import pandas as pd
-from snakemake.utils import validate
+# Settings, targets table and batching shared by every stage.
+from phasemod.config import settings
+from phasemod.survey.targets import batch_rv_files, n_batches, read_targets
 
 
 configfile: "config/config.yaml"
 
 
-validate(config, "../config/schema.yaml")
+# Every setting the config files and --config leave out takes its default from
+# phasemod/config_schema.yaml (the one place for defaults), and all are validated.
+config.update(settings(config))
+for _key in ("targets", "results"):
+    if _key not in config:
+        raise ValueError(f"phasemod: the config needs `{_key}` (see config/config.yaml)")
 
 RESULTS = config["results"]
-TARGETS = pd.read_csv(config["targets"], dtype={"target": str}, comment="#")
-if TARGETS["target"].duplicated().any():
-    raise ValueError(
-        f"targets table {config['targets']}: duplicate target ids "
-        f"{sorted(TARGETS.loc[TARGETS['target'].duplicated(), 'target'])}"
-    )
+TARGETS = read_targets(config["targets"])
 HAS_SIMULATED = (
-    bool((TARGETS.get("source") == "simulate").any()) if "source" in TARGETS else False
+    bool((TARGETS["source"] == "simulate").any()) if "source" in TARGETS else False
 )
-N_BATCHES = max(1, math.ceil(len(TARGETS) / config["batch_size"]))
-BATCHES = [f"{i:04d}" for i in range(N_BATCHES)]
+BATCHES = [f"{i:04d}" for i in range(n_batches(TARGETS, config["batch_size"]))]
 
 
 def batch_path(name):

@@ -24,9 +24,13 @@ rule detect:
         f"{RESULTS}/benchmarks/detect/{{batch}}.tsv"
     params:
         seed=config["seed"],
-        m1=config.get("m1", 1.8),
-        detect=config.get("detect", {}),
-        limits=config.get("limits", {}),
-        completeness=config.get("completeness", {}),
+        m1=config["m1"],
+        detect=config["detect"],
+        limits=config["limits"],
+        completeness=config["completeness"],
+        # the whole-hound injections meet the survey's own hound
+        injections=config["injections"],
+        frequencies=config["frequencies"],
+        timedelays=config["timedelays"],
     script:
         "../scripts/detect.py"

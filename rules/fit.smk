@@ -1,6 +1,3 @@
-import phasemod.io.rv
-
-
 rule fit:
     input:
         targets=config["targets"],
@@ -8,9 +5,7 @@ rule fit:
         detections=batch_path("detections.parquet"),
         status=batch_path("status_detect.parquet"),
         simulated_rvs=batch_path("simulated_rvs.parquet"),
-        rv=lambda wc: phasemod.io.rv.batch_rv_files(
-            TARGETS, wc.batch, config["batch_size"]
-        ),
+        rv=lambda wc: batch_rv_files(TARGETS, wc.batch, config["batch_size"]),
     output:
         candidates=batch_path("candidates.parquet"),
         status=batch_path("status_fit.parquet"),
@@ -27,7 +22,7 @@ rule fit:
         f"{RESULTS}/benchmarks/fit/{{batch}}.tsv"
     params:
         seed=config["seed"],
-        m1=config.get("m1", 1.8),
-        fit=config.get("fit", {}),
+        m1=config["m1"],
+        fit=config["fit"],
     script:
         "../scripts/fit.py"

@@ -12,8 +12,8 @@ rule ingest:
     params:
         seed=config["seed"],
         batch_size=config["batch_size"],
-        simulate=config.get("simulate", {}),
-        ingest=config.get("ingest", {}),
-        mast=config.get("mast", {}),
+        simulate=config["simulate"],
+        ingest=config["ingest"],
+        mast=config["mast"],
     script:
         "../scripts/ingest.py"

@@ -12,14 +12,14 @@ if config.get("validation"):
             catalogue=f"{RESULTS}/catalogue/targets.parquet",
             candidates=f"{RESULTS}/catalogue/candidates.parquet",
         output:
-            report=config["validation"].get("report", "docs/validation.md"),
+            report=config["validation"]["report"],
             scores=f"{RESULTS}/validation/scores.parquet",
         log:
             f"{RESULTS}/logs/validation.log",
         benchmark:
             f"{RESULTS}/benchmarks/validation.tsv"
         params:
-            figures=config["validation"].get("figures", "docs/validation"),
+            figures=config["validation"]["figures"],
             results=RESULTS,
             python=sys.executable,  # the interpreter running Snakemake, which has phasemod
         shell:

@@ -1,28 +1,19 @@
 """Workflow wrapper: detection, limits and completeness of one batch (phasemod.survey.stages.detect_batch)."""
 
-import pandas as pd
-
+from phasemod.provenance import provenance
 from phasemod.survey import stages
 from phasemod.survey.batch import setup_logging
-from phasemod.provenance import provenance
+from phasemod.survey.targets import primary_masses, read_targets
 from phasemod.tables import read_table, write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-targets = pd.read_csv(sm.input.targets, dtype={"target": str}, comment="#")
-m1 = dict(zip(targets["target"], targets["m1"])) if "m1" in targets else {}
-config = {
-    "seed": sm.params.seed,
-    "m1": sm.params.m1,
-    "detect": sm.params.detect,
-    "limits": sm.params.limits,
-    "completeness": sm.params.completeness,
-}
+config = dict(sm.params.items())
 detections, limits, cells, injections, status = stages.detect_batch(
     read_table(sm.input.timedelays),
     read_table(sm.input.status),
     config,
-    m1=m1,
+    m1=primary_masses(read_targets(sm.input.targets), config["m1"]),
     lightcurves=read_table(sm.input.lightcurves),
     modes=read_table(sm.input.frequencies),
 )

@@ -7,7 +7,7 @@ from phasemod.tables import read_table, write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-config = {"filter": sm.params.filter}
+config = dict(sm.params.items())
 lightcurves, status = stages.filter_batch(read_table(sm.input.lightcurves), read_table(sm.input.status), config)
 prov = provenance(config, stage="filter", batch=sm.wildcards.batch)
 write_table(lightcurves, sm.output.lightcurves, prov)

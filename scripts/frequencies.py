@@ -7,7 +7,7 @@ from phasemod.tables import read_table, write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-config = {"frequencies": sm.params.frequencies, "timedelays": sm.params.timedelays}
+config = dict(sm.params.items())
 modes, status = stages.frequencies_batch(read_table(sm.input.lightcurves), read_table(sm.input.status), config)
 prov = provenance(config, stage="frequencies", batch=sm.wildcards.batch)
 write_table(modes, sm.output.frequencies, prov)

@@ -1,15 +1,14 @@
 """Workflow wrapper: compare the catalogues with the simulated targets' truth (phasemod.validation.scoring)."""
 
-import pandas as pd
-
 from phasemod.validation import scoring
 from phasemod.survey.batch import setup_logging
+from phasemod.survey.targets import read_targets
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-targets = pd.read_csv(sm.input.targets, dtype={"target": str}, comment="#")
+targets = read_targets(sm.input.targets)
 table = scoring.recovery_table(targets, read_table(sm.input.catalogue), read_table(sm.input.candidates))
 write_table(table, sm.output.table, provenance(stage="recovery"), scoring.RECOVERY_COLUMNS)
 lines = scoring.summary_lines(table)

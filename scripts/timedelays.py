@@ -7,7 +7,7 @@ from phasemod.tables import read_table, write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-config = {"timedelays": sm.params.timedelays}
+config = dict(sm.params.items())
 delays, info, status = stages.timedelays_batch(
     read_table(sm.input.lightcurves), read_table(sm.input.frequencies), read_table(sm.input.status), config
 )

@@ -5,9 +5,11 @@ delays, which is fast and exact for the detection step.  This module checks
 the rest of the chain on a subset of targets: an orbit is put into the light
 curve itself, by replacing the fitted signal of the used modes with the same
 signal arriving ``tau(t)`` later (paper eq 2), and the light curve goes again
-through frequency extraction, time delays and detection.  It costs one full
-hound per injection (~2 s), so the survey runs it for ``n_injections`` orbits
-per target only where configured.
+through frequency extraction, time delays and detection, with the survey's
+own settings (:func:`phasemod.timedelays.hound.filtered_star_delays`: the
+light curve is already high-passed, so it is not filtered again).  It costs
+one full hound per injection (~2 s), so the survey runs it for
+``injections.per_target`` orbits on a subset of targets only.
 """
 
 from __future__ import annotations
@@ -17,9 +19,11 @@ import pandas as pd
 
 from phasemod import orbit
 from phasemod.detection import detect
+from phasemod.config import settings
 from phasemod.constants import DAY
 from phasemod.photometry.frequencies import sinusoids
 from phasemod.seeding import target_rng
+from phasemod.timedelays.hound import filtered_star_delays
 
 INJECTION_COLUMNS = {
     "target": ("", "target id"),
@@ -68,8 +72,7 @@ def whole_hound_recovery(
     asini_range,
     porb_range=(20.0, 1000.0),
     e_max=0.8,
-    detect_config=None,
-    hound_options=None,
+    config=None,
     seed=0,
     target="",
 ) -> pd.DataFrame:
@@ -90,9 +93,10 @@ def whole_hound_recovery(
         Period range [d], log-uniform.
     e_max : float, optional
         Eccentricities uniform in [0, e_max); angles uniform.
-    detect_config : phasemod.detection.detect.DetectConfig or dict, optional
-    hound_options : dict, optional
-        Keyword arguments of :func:`phasemod.survey.stages.star_time_delays`.
+    config : mapping, optional
+        The survey's settings (any subset; :func:`phasemod.config.settings`
+        fills in the rest): the ``frequencies``, ``timedelays`` and ``detect``
+        sections are the hound that the injected light curve meets.
     seed, target
         Draws from ``target_rng(seed, target, "injection")``.
 
@@ -101,8 +105,8 @@ def whole_hound_recovery(
     pandas.DataFrame
         One row per injection, :data:`INJECTION_COLUMNS`.
     """
-    from phasemod.survey.stages import star_time_delays  # the survey's own hound
-
+    cfg = settings(config)
+    detect_config = detect.DetectConfig.from_mapping(cfg["detect"])
     rng = target_rng(seed, target, "injection")
     time = np.asarray(time, dtype=float)
     span = time[-1] - time[0]
@@ -113,8 +117,7 @@ def whole_hound_recovery(
         e, varpi = float(rng.uniform(0.0, e_max)), float(rng.uniform(0.0, 2 * np.pi))
         tp = float(time[0] + rng.uniform(0.0, porb))
         injected = inject_orbit(time, flux, modes, porb, asini, e, varpi, tp)
-        n_modes = int(modes["use"].sum())
-        _, delays, _ = star_time_delays(time, injected, max_modes=n_modes, **(hound_options or {}))
+        _, delays, _ = filtered_star_delays(time, injected, cfg)
         row = detect.classify(delays, detect_config, target=target, seed=seed)
         found = row["status"] == "binary" and abs(row["peak_period"] / porb - 1) < 0.05
         found |= row["status"] == "long_period_candidate" and porb > span

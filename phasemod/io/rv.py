@@ -137,23 +137,3 @@ def read_rv(path, time_format=None) -> pd.DataFrame:
     prov = {"path": name, "sha256": hashlib.sha256(raw).hexdigest(), "time_format": fmt,
             "n_rows": int(values.shape[0]), "header": header}
     return make_rv_table(time, values[:, 1], values[:, 2], name, prov)
-
-
-def batch_rv_files(targets: pd.DataFrame, batch: str, batch_size: int) -> list:
-    """Existing RV files (``rv_path``, ``rv2_path``) of one workflow batch's targets.
-
-    The fit rule lists them as inputs, so a changed RV file reruns the fit.
-    Missing files are left out: they fail their own target with a clear
-    reason in the fit stage instead of stopping the workflow.
-    """
-    from phasemod.survey.batch import batch_slice
-
-    rows = batch_slice(targets, batch, batch_size)
-    paths = set()
-    for col in ("rv_path", "rv2_path"):
-        if col in rows:
-            for p in rows[col].dropna():
-                p = str(p).strip()
-                if p and Path(p).is_file():
-                    paths.add(p)
-    return sorted(paths)

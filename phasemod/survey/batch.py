@@ -79,9 +79,3 @@ def setup_logging(path=None, level=logging.INFO) -> None:
     if path:
         handlers.append(logging.FileHandler(path, mode="w"))
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(message)s", handlers=handlers, force=True)
-
-
-def batch_slice(targets: pd.DataFrame, batch: str, batch_size: int) -> pd.DataFrame:
-    """Rows of the targets table that belong to batch number ``batch`` ("0003" -> rows 30-39 for size 10)."""
-    k = int(batch)
-    return targets.iloc[k * batch_size : (k + 1) * batch_size]

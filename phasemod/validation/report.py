@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from phasemod.orbit import mass_function
+from phasemod.survey.targets import read_targets
 from phasemod.validation.scoring import pull
 from phasemod.tables import target_row
 
@@ -567,7 +568,7 @@ def main(argv=None):
         if not (results / "catalogue" / f"{name}.parquet").exists():
             raise SystemExit(f"validation: {results / 'catalogue' / (name + '.parquet')} is missing; "
                              "run the survey first")
-    targets = pd.read_csv(args.targets, dtype={"target": str}, comment="#")
+    targets = read_targets(args.targets)
     table = score_table(truth_table(targets), pd.read_parquet(results / "catalogue" / "targets.parquet"),
                         pd.read_parquet(results / "catalogue" / "candidates.parquet"))
     (results / "validation").mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,8 @@ import pytest
 
 from phasemod import orbit
 from phasemod.photometry import filtering, frequencies, spectrum
-from phasemod.survey import stages
+from phasemod.config import defaults
+from phasemod.timedelays.hound import target_time_delays
 
 from conftest import load_magnitude_lightcurve, published_modes
 
@@ -25,14 +26,14 @@ def kic9651065():
     return time, flux, modes
 
 
-TD_OPTIONS = {"segment_length": 10.0, "min_coverage": 0.5, "min_segments": 10}
+TD_OPTIONS = defaults("timedelays")  # the survey's time-delay settings
 
 
 def stage_delays(time, flux, modes, **options):
     """The time-delay stage as the workflow runs it (weaker picks subtracted, beats removed)."""
     lc = pd.DataFrame({"time": time, "flux": flux})
     table = modes.assign(t_ref=modes.attrs["t_ref"])
-    delays, info = stages.delays_for_target(lc, table, {**TD_OPTIONS, **options})
+    delays, info = target_time_delays(lc["time"], lc["flux"], table, {**TD_OPTIONS, **options})
     return delays[delays["mode"] == "mean"], info
 
 

@@ -25,6 +25,7 @@ from phasemod.fitting.likelihood import DelayData
 from phasemod.validation.scoring import pull
 from phasemod.seeding import target_rng
 from phasemod.simulate.delays import SPAN, T0, delay_curve
+from phasemod.timedelays.hound import star_time_delays
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 
@@ -278,13 +279,12 @@ def test_pull_statistics_over_a_grid_of_orbits():
 # --------------------------------------------------------------------------
 def test_end_to_end_from_a_simulated_light_curve():
     """The hare: a Kepler-like light curve (Q1-16, three radial modes), analysed like a real star."""
-    from phasemod.survey import stages
     from phasemod.simulate.lightcurve import simulate_star
 
     spec = dict(porb=120.0, asini=150.0, e=0.35, varpi=2.0, phi_p=0.4, spectrum="radial3", noise_mmag=1.0,
                 quarters="1-16")
     lc, truth = simulate_star(spec, seed=3, target="e2e")
-    _, delays, _ = stages.star_time_delays(lc["time"], lc["flux"], max_modes=3)
+    _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 3}})
     res = fitting.fit_orbit(delays, seed=3, target="e2e")
     assert res.converged, res.message
     s = res.summary
@@ -304,11 +304,10 @@ def test_kic9651065_orbit_matches_murphy_2018():
     path = DATA / "kic9651065_lc.txt"
     if not path.exists():
         pytest.skip(f"real data not available: {path}")
-    from phasemod.survey import stages
 
     raw = np.loadtxt(path)
     time, flux = raw[:, 0], -1e3 * (raw[:, 1] - np.median(raw[:, 1]))
-    _, delays, _ = stages.star_time_delays(time, flux, max_modes=9)  # as the survey makes them
+    _, delays, _ = star_time_delays(time, flux, {"frequencies": {"max_modes": 9}})  # as the survey makes them
     res = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=True)
     assert res.converged, res.message
     s = res.summary

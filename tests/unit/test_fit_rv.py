@@ -23,6 +23,7 @@ from phasemod.io.rv import read_rv
 from phasemod.seeding import target_rng
 from phasemod.simulate.delays import delay_curve
 from phasemod.simulate.lightcurve import draw_rv_times, rv_epochs
+from phasemod.timedelays.hound import star_time_delays
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
@@ -174,10 +175,9 @@ def kic6780873():
     if not lc_path.exists():
         pytest.skip(f"real data not available: {lc_path}")
     from phasemod.io import read_lightcurve
-    from phasemod.survey.stages import star_time_delays
 
     lc = read_lightcurve(lc_path)
-    _, delays, _ = star_time_delays(lc["time"], lc["flux"], max_modes=2)
+    _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 2}})
     return delays, read_rv(rv_path)
 
 
@@ -232,12 +232,12 @@ def test_kic6780873_table3_to_the_letter(kic6780873):
 # --------------------------------------------------------------------------
 def test_fit_batch_reads_rv_files_and_fits_jointly(tmp_path):
     from phasemod.simulate.lightcurve import simulate_star
-    from phasemod.survey.stages import fit_batch, star_time_delays
+    from phasemod.survey.stages import fit_batch
 
     spec = dict(porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3, spectrum="radial3",
                 noise_mmag=0.5, n_rv=12, rv_err=0.5, gamma=7.0, quarters=tuple(range(1, 9)))
     lc, truth = simulate_star(spec, seed=2, target="sb1")
-    _, delays, _ = star_time_delays(lc["time"], lc["flux"], max_modes=3)
+    _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 3}})
     rv_file = tmp_path / "sb1_rv.csv"
     truth["rv1"].to_csv(rv_file, index=False, header=False)  # time, rv, rv_err, as users provide them
     status = pd.DataFrame({"target": ["sb1", "sb1b"], "status": "binary", "stage": "detect", "reason": "",
@@ -333,7 +333,7 @@ def test_workflow_with_rv_files(tmp_path):
 
 def test_simulated_targets_observe_their_rvs_and_the_fit_uses_them():
     """Hare and hounds with RVs: ingest hands the simulator's RVs (never its orbit) to the fit stage."""
-    from phasemod.survey.stages import fit_batch, ingest_batch, star_time_delays
+    from phasemod.survey.stages import fit_batch, ingest_batch
 
     targets = pd.DataFrame([
         dict(target="rv_hare", source="simulate", porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3,
@@ -346,7 +346,7 @@ def test_simulated_targets_observe_their_rvs_and_the_fit_uses_them():
     assert set(rvs["target"]) == {"rv_hare"} and len(rvs) == 12 and (rvs["component"] == 1).all()
     lc = lcs[lcs["target"] == "rv_hare"]
     assert rvs["time"].between(lc["time"].min(), lc["time"].max()).all()
-    _, delays, _ = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), max_modes=3)
+    _, delays, _ = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), {"frequencies": {"max_modes": 3}})
     both = pd.concat([delays.assign(target=t) for t in ("rv_hare", "no_rv_hare")], ignore_index=True)
     st = pd.DataFrame({"target": ["rv_hare", "no_rv_hare"], "status": "binary", "stage": "detect", "reason": "",
                        "seconds": 0.0})

@@ -13,9 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from phasemod import fitting, orbit
+from phasemod import orbit
 from phasemod.fitting import pb2
 from phasemod.simulate.delays import delay_curve
+from phasemod.timedelays.hound import star_time_delays
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
@@ -90,12 +91,11 @@ def test_pb2_joint_fit_gives_the_mass_ratio():
 def test_simulated_pb2_from_its_light_curve():
     """The simulator's Fig pb2 system end to end: light curve -> per-mode delays -> assignment -> fitting."""
     from phasemod.simulate.lightcurve import simulate_star
-    from phasemod.survey.stages import star_time_delays
 
     spec = dict(porb=100.0, asini=150.0, e=0.8, varpi=1.0, phi_p=0.2, pulsators=2, q=1 / 0.9, n_modes=3,
                 n_modes2=3, noise_mmag=0.5, spectrum="radial3", n_rv=10, n_rv2=10, rv_err=0.5, gamma=5.0)
     lc, truth = simulate_star(spec, seed=1, target="pb2")
-    modes, delays, _ = star_time_delays(lc["time"], lc["flux"], max_modes=6)
+    modes, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 6}})
     res, a = pb2.fit_pb2(delays, rv1=truth["rv1"], rv2=truth["rv2"], target="pb2", **FAST)
     # every mode assigned, to the star that carries it in the simulation
     injected = truth["modes"]
@@ -126,12 +126,11 @@ def kic10080943():
         pytest.skip(f"real data not available: {lc_path}")
     from phasemod.io import read_lightcurve
     from phasemod.io.rv import read_rv
-    from phasemod.survey.stages import star_time_delays
 
     lc = read_lightcurve(lc_path)
     # blind, as in the survey: 10-d segments first; the 15.3-d orbit is found in short segments from the
     # sign-blind combination of the modes (the weighted mean of two pulsators in antiphase cancels)
-    modes, delays, info = star_time_delays(lc["time"], lc["flux"], max_modes=9)
+    modes, delays, info = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 9}})
     assert info["period_estimate"] == pytest.approx(15.336, rel=2e-3)
     assert info["segment_length"] < 0.3 * 15.336  # short segments: 1/eta > 3
     rva, rvb = read_rv(DATA / "kic10080943a_JDrv.txt"), read_rv(DATA / "kic10080943b_JDrv.txt")

@@ -6,17 +6,18 @@ import pytest
 
 from phasemod import timedelays
 from phasemod.photometry import frequencies
-from phasemod.survey import stages
 from phasemod.simulate import simulate_star
 from phasemod.simulate.timestamps import kepler_timestamps
+from phasemod.config import defaults
+from phasemod.timedelays.hound import target_time_delays
 
-TD_OPTIONS = {"segment_length": 10.0, "min_coverage": 0.5, "min_segments": 10}
+TD_OPTIONS = defaults("timedelays")  # the survey's time-delay settings
 
 
 def run_hound(spec, seed, target, **options):
     lc, truth = simulate_star(spec, seed=seed, target=target)
     modes = frequencies.extract_frequencies(lc["time"], lc["flux"], max_modes=10)
-    delays, info = stages.delays_for_target(lc, modes.assign(t_ref=modes.attrs["t_ref"]), {**TD_OPTIONS, **options})
+    delays, info = target_time_delays(lc["time"], lc["flux"], modes.assign(t_ref=modes.attrs["t_ref"]), {**TD_OPTIONS, **options})
     return lc, truth, modes, delays, info
 
 

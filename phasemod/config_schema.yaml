@@ -1,0 +1,495 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+# The one place where phasemod's survey settings and their defaults live.
+# phasemod.config reads it (defaults, validation); the workflow validates its
+# config against it (rules/common.smk); docs/config.md is generated from it.
+# Every setting has a default and a description; a section's default is {}
+# so that its settings' defaults fill in.
+description: phasemod survey configuration
+type: object
+additionalProperties: false
+properties:
+  targets:
+    type: string
+    description: Targets table (CSV; columns in the README's "Targets table"). The workflow needs it (config/config.yaml).
+  results:
+    type: string
+    description: Output folder. The workflow needs it (config/config.yaml).
+  seed:
+    type: integer
+    minimum: 0
+    default: 2016
+    description: Seed of every random draw (simulation, MCMC, injections), combined with the target id.
+  batch_size:
+    type: integer
+    minimum: 1
+    default: 10
+    description: Targets per batch job; one Python process handles a whole batch per stage.
+  m1:
+    type: number
+    exclusiveMinimum: 0
+    default: 1.8
+    description: Primary mass [Msun] of a target whose targets-table row gives none (the paper's 1.8 Msun).
+  validation:
+    type: object
+    additionalProperties: false
+    description: >-
+      Score the survey as a hare-and-hounds validation (rules/validation.smk); the rule exists only when
+      this section is given (config/validation.yaml).
+    properties:
+      report:
+        type: string
+        default: docs/validation.md
+        description: Markdown report written by the rule `validation`.
+      figures:
+        type: string
+        default: docs/validation
+        description: Folder of the report's figures.
+  simulate:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      defaults:
+        type: object
+        default: {}
+        description: >-
+          Defaults for `source = simulate` rows: any phasemod.simulate.StarSpec field; a row's own
+          columns take precedence.
+        properties:
+          noise_mmag:
+            type: number
+            minimum: 0
+            default: 0.2
+            description: White noise per cadence [mmag].
+          spectrum:
+            type: string
+            default: typical
+            description: Kind of pulsation spectrum (phasemod.simulate.SPECTRUM_KINDS).
+          n_modes:
+            type: [integer, "null"]
+            minimum: 1
+            default: 10
+            description: Modes of the spectrum kept (null = every mode).
+  ingest:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      flux_column:
+        enum: [pdcsap, sap, PDCSAP_FLUX, SAP_FLUX]
+        default: pdcsap
+        description: Kepler FITS flux column.
+      quality_bitmask:
+        type: [string, integer]
+        default: default
+        description: Kepler quality flags masked; "default" = 121199, the bits a careful user masks.
+      clip_sigma:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: 5.0
+        description: Robust outlier clipping [sigma] on residuals from a running median (null = none).
+      clip_window_days:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0
+        description: Window of that running median [d].
+      min_span_days:
+        type: number
+        minimum: 0
+        default: 50.0
+        description: Minimum time span [d] of a usable light curve.
+  mast:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      base_url:
+        type: string
+        default: https://archive.stsci.edu/pub/kepler/lightcurves
+        description: Archive root, in its Kepler light-curve folder layout.
+      cache_dir:
+        type: string
+        default: resources/mast
+        description: Local cache of downloaded files (shared by surveys).
+      timeout:
+        type: number
+        exclusiveMinimum: 0
+        default: 60.0
+        description: Timeout of one network read [s].
+      retries:
+        type: integer
+        minimum: 0
+        default: 4
+        description: Retries of a failed transfer, with exponential backoff.
+      backoff:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: First backoff [s], doubled at each retry.
+      max_workers:
+        type: integer
+        minimum: 1
+        default: 4
+        description: Parallel transfers per target.
+  filter:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      cutoff:
+        type: number
+        exclusiveMinimum: 0
+        default: 5.0
+        description: High-pass filter (paper Sect 2.2.1) half-transmission frequency [c/d].
+      width:
+        type: number
+        exclusiveMinimum: 0
+        default: 2.0
+        description: Its transition width [c/d].
+      n_protect:
+        type: integer
+        minimum: 0
+        default: 10
+        description: Strong modes protected from edge leakage.
+  frequencies:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      fmin:
+        type: number
+        minimum: 0
+        default: 5.0
+        description: Lower edge of the mode search band [c/d] (paper 5-44).
+      fmax:
+        type: number
+        exclusiveMinimum: 0
+        default: 44.0
+        description: Upper edge of the mode search band [c/d].
+      max_modes:
+        type: integer
+        minimum: 1
+        default: 10
+        description: At most this many modes are extracted.
+      min_snr:
+        type: number
+        minimum: 0
+        default: 10.0
+        description: Amplitude S/N a mode needs, against the mean residual amplitude within noise_width.
+      noise_width:
+        type: number
+        exclusiveMinimum: 0
+        default: 2.0
+        description: Width [c/d] of the window of that noise level.
+  timedelays:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      segment_length:
+        type: number
+        exclusiveMinimum: 0
+        default: 10.0
+        description: Segment length [d] (paper 10 d), adapted to the orbit when auto_segment is on.
+      min_coverage:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.5
+        description: Minimum fraction of cadences present in a segment.
+      min_segments:
+        type: integer
+        minimum: 1
+        default: 10
+        description: Minimum number of segments of a usable time-delay curve.
+      auto_segment:
+        type: boolean
+        default: true
+        description: >-
+          Adapt the segment length when the delays show an orbit: shorter segments for short orbits, a
+          non-commensurate length when P is near a multiple of it.
+      auto_segment_snr:
+        type: number
+        minimum: 0
+        default: 5.0
+        description: Amplitude, in units of the white-noise level, an orbit needs to adapt the segments.
+      remove_beats:
+        type: boolean
+        default: true
+        description: Prewhiten beat signals of unresolved mode pairs from the affected modes' delays.
+      partner_min_ratio:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: >-
+          An unused pick 0.5-1 / segment_length from a used mode, with at least this fraction of its
+          amplitude, is fitted with the modes in every segment (it follows the orbit too); weaker or
+          closer picks are subtracted at their global phase.
+  detect:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      snr_threshold:
+        type: number
+        exclusiveMinimum: 0
+        default: 4.0
+        description: S/N of the highest time-delay peak, against the median-based noise, of a detection.
+      fmin_cycles:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0
+        description: Lowest searched frequency, in cycles per data span.
+      fmax:
+        type: [number, "null"]
+        default: null
+        description: Highest searched frequency [c/d]; null = 1/(2 segment) - 1/span.
+      oversample:
+        type: number
+        minimum: 1
+        default: 10.0
+        description: Frequency grid points per resolution element 1/span.
+      weighted:
+        type: boolean
+        default: true
+        description: Weight the spectrum and fits by 1/tau_err^2.
+      mask_harmonics:
+        type: integer
+        minimum: 1
+        default: 10
+        description: Harmonics of the peak masked from the noise estimate.
+      min_cycles_binary:
+        type: number
+        minimum: 0
+        default: 1.5
+        description: Cycles in the data a peak needs to be a `binary` (else `long_period_candidate`).
+      curvature_degree:
+        type: integer
+        minimum: 2
+        default: 3
+        description: Degree of the polynomial tested against a straight line.
+      curvature_alpha:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 1.0e-3
+        description: False-alarm probability of the curvature F test (`long_period_candidate`).
+      consistency_alpha:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 1.0e-3
+        description: A peak whose per-mode coefficients disagree at p below this is spurious (prewhitened).
+      consistency_tolerance:
+        type: number
+        minimum: 0
+        default: 0.25
+        description: Relative systematic spread between the modes' signals tolerated on top of their errors.
+      consistency_antiphase:
+        type: boolean
+        default: true
+        description: Accept modes that show the signal in antiphase (PB2 binaries).
+      max_peaks:
+        type: integer
+        minimum: 1
+        default: 3
+        description: At most this many spurious peaks are prewhitened.
+      n_permutations:
+        type: integer
+        minimum: 0
+        default: 0
+        description: Permutations of the permutation FAP (0 = analytic FAP only).
+      min_segments:
+        type: integer
+        minimum: 5
+        default: 10
+        description: Fewer usable segments make the target `unsuitable`.
+  limits:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      porb_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 10.0
+        description: Shortest period [d] of the detection-limit grid (log-spaced).
+      porb_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 3000.0
+        description: Longest period [d] of that grid.
+      n_porb:
+        type: integer
+        minimum: 2
+        default: 40
+        description: Periods of that grid.
+  completeness:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Injection-recovery of orbits into each target's own delay curve.
+    properties:
+      porb_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 10.0
+        description: Shortest period [d] of the grid (log-spaced cells).
+      porb_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 3000.0
+        description: Longest period [d] of the grid.
+      n_porb:
+        type: integer
+        minimum: 1
+        default: 12
+        description: Period cells.
+      asini_min:
+        type: [number, "null"]
+        default: null
+        description: Smallest a1 sin i / c [s]; null = asini_min_factor x the threshold amplitude.
+      asini_max:
+        type: [number, "null"]
+        default: null
+        description: Largest a1 sin i / c [s]; null = asini_max_factor x the threshold amplitude.
+      asini_min_factor:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.25
+        description: Smallest a1 sin i / c in units of the amplitude of a peak at the S/N threshold.
+      asini_max_factor:
+        type: number
+        exclusiveMinimum: 0
+        default: 25.0
+        description: Largest a1 sin i / c in the same units.
+      n_asini:
+        type: integer
+        minimum: 1
+        default: 10
+        description: a1 sin i / c cells (log-spaced).
+      n_per_cell:
+        type: integer
+        minimum: 1
+        default: 10
+        description: Injections per cell.
+      eccentricity:
+        type: object
+        default: {distribution: uniform, low: 0.0, high: 0.8}
+        description: Distribution of the injected eccentricities (phasemod.detection.completeness.draw_values).
+      varpi:
+        type: object
+        default: {distribution: uniform, low: 0.0, high: 6.283185307179586}
+        description: Distribution of the injected varpi [rad].
+      phi_p:
+        type: object
+        default: {distribution: uniform, low: 0.0, high: 1.0}
+        description: Distribution of the injected periastron phases [0, 1).
+      harmonics_tol:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-4
+        description: Relative size of the last harmonic kept in the eq 12 series of an injected orbit.
+  injections:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      Whole-hound check (phasemod.detection.injection): orbits injected into the light curves of
+      not-detected targets and recovered by the survey's own hound (frequencies, delays, detection).
+    properties:
+      per_target:
+        type: integer
+        minimum: 0
+        default: 2
+        description: Orbits injected per target (0 = no whole-hound injections).
+      targets_per_batch:
+        type: integer
+        minimum: 0
+        default: 2
+        description: >-
+          The first this-many not-detected targets of each batch get them (~2 s of CPU per injection:
+          every target would double a survey's cost).
+      asini_factors:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [1.0, 10.0]
+        description: a1 sin i / c range of the injections, in units of the target's smallest detection limit.
+  fit:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: MCMC orbits (phasemod.fitting) of `binary` targets and, with include_long_period, of `long_period_candidate` ones.
+    properties:
+      include_long_period:
+        type: boolean
+        default: true
+        description: Also fit `long_period_candidate` targets.
+      jitter:
+        type: boolean
+        default: true
+        description: >-
+          Fit an extra white-noise term with the orbit (real delays scatter beyond their formal errors,
+          e.g. KIC 9651065 chi2_red ~ 8).
+      gradient:
+        type: boolean
+        default: true
+        description: Fit a linear trend of the delays (a slow frequency drift) with the orbit.
+      n_chains:
+        type: integer
+        minimum: 2
+        default: 4
+        description: Independent chains.
+      n_steps:
+        type: integer
+        minimum: 100
+        default: 2500
+        description: Production steps per chain.
+      n_burn:
+        type: integer
+        minimum: 0
+        default: 2000
+        description: Burn-in steps per chain.
+      max_steps:
+        type: integer
+        minimum: 100
+        default: 20000
+        description: Most steps per chain before the fit is flagged `converged = False`.
+      rhat_target:
+        type: number
+        exclusiveMinimum: 1
+        default: 1.01
+        description: A fit is converged when the split R-hat of every parameter is below this ...
+      ess_target:
+        type: number
+        exclusiveMinimum: 0
+        default: 400
+        description: ... and the effective sample size of every parameter at least this.
+      max_period_factor:
+        type: number
+        exclusiveMinimum: 0
+        default: 4.0
+        description: Longest period searched, in units of the data span.
+      n_bins:
+        type: [integer, "null"]
+        minimum: 2
+        default: null
+        description: Phase-bin the delays into this many bins before sampling (null = no binning).
+      rv_jitter:
+        type: boolean
+        default: true
+        description: Fit an RV white-noise term [km/s] in joint time-delay + RV fits (Sect 4).
+      pb2:
+        enum: [auto, true, false]
+        default: auto
+        description: >-
+          auto = split the modes between two stars from their per-mode delays (phasemod.fitting.pb2) and
+          fit both stars when each has a mode at pb2_min_significance sigma; true/false force it on/off
+          (a targets-table `pulsators` column decides per star).
+      pb2_min_significance:
+        type: number
+        exclusiveMinimum: 0
+        default: 5.0
+        description: Significance [sigma] of a mode's orbit for the PB2 split.
