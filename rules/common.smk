@@ -11,7 +11,9 @@ configfile: "config/config.yaml"
 config.update(settings(config))
 for _key in ("targets", "results"):
     if _key not in config:
-        raise ValueError(f"phasemod: the config needs `{_key}` (see config/config.yaml)")
+        raise ValueError(
+            f"phasemod: the config needs `{_key}` (see config/config.yaml)"
+        )
 
 RESULTS = config["results"]
 TARGETS = read_targets(config["targets"])
