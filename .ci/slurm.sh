@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A one-node SLURM cluster on this machine, for the SLURM profile test
-# (tests/test_slurm.py).  Debian 12 (SLURM 22.05), run as root, no systemd.
+# (tests/e2e/test_slurm.py).  Debian 12 (SLURM 22.05), run as root, no systemd.
 #
 #   bash .ci/slurm.sh up     install slurm-wlm + munge if missing, start munged,
 #                            slurmctld and slurmd, wait until the node is idle
