@@ -1,3 +1,53 @@
-"""Time delays: segment phases, adaptive segment length, beat removal and the one-star hound."""
+"""Time delays of pulsation modes (paper Sect 2.2.1), one module per step.
 
-from phasemod.timedelays.timedelay import *  # noqa: F401,F403 - split into modules below
+* :mod:`~phasemod.timedelays.segments`: cut the light curve into segments, fit
+  the modes' phases in each, turn phase changes into delays and average the
+  modes (:func:`measure_time_delays`).
+* :mod:`~phasemod.timedelays.periodicity`: the strongest periodicity the modes
+  share (:func:`dominant_period`), coherent and sign-blind
+  (:func:`incoherent_spectrum`).
+* :mod:`~phasemod.timedelays.adaptive`: the segment length adapted to that
+  orbit (:func:`adaptive_time_delays`, :func:`choose_segment_length`).
+* :mod:`~phasemod.timedelays.beats`: beat signals of unresolved mode pairs
+  removed (:func:`remove_beat_signals`, paper Sect 3.1.2).
+* :mod:`~phasemod.timedelays.hound`: the one-star hound (modes, then delays)
+  with the survey's settings.
+
+Data flow: segments -> periodicity -> adaptive; beats uses segments only.
+"""
+
+from phasemod.timedelays.adaptive import (
+    adaptive_time_delays,
+    choose_segment_length,
+    fitted_partners,
+    largest_phase_gap,
+    resolved_modes,
+)
+from phasemod.timedelays.beats import remove_beat_signals
+from phasemod.timedelays.periodicity import dominant_period, incoherent_spectrum, shared_by_modes
+from phasemod.timedelays.segments import (
+    Segment,
+    fit_phases,
+    make_segments,
+    measure_time_delays,
+    weighted_mean_delay,
+    wrap_phase,
+)
+
+__all__ = [
+    "Segment",
+    "make_segments",
+    "fit_phases",
+    "wrap_phase",
+    "weighted_mean_delay",
+    "measure_time_delays",
+    "shared_by_modes",
+    "incoherent_spectrum",
+    "dominant_period",
+    "largest_phase_gap",
+    "choose_segment_length",
+    "resolved_modes",
+    "fitted_partners",
+    "adaptive_time_delays",
+    "remove_beat_signals",
+]

@@ -15,7 +15,7 @@ import pandas as pd
 from phasemod.config import settings
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.photometry.frequencies import extract_frequencies, phase_modulation_sidelobes
-from phasemod.timedelays.timedelay import adaptive_time_delays, fitted_partners, remove_beat_signals
+from phasemod.timedelays import adaptive_time_delays, fitted_partners, remove_beat_signals
 
 __all__ = ["NoModes", "find_modes", "target_time_delays", "filtered_star_delays", "star_time_delays"]
 

@@ -1,0 +1,158 @@
+"""Periodicities in time delays: the orbit's signature, told apart from one mode's beat.
+
+An orbit moves every mode alike, so a periodicity of the weighted-mean
+delays is taken for an orbit only if it survives leaving out any one mode
+(:func:`shared_by_modes`).  Two pulsators in one orbit (PB2) move in
+antiphase and can cancel in the weighted mean; the sign-blind combination
+of the modes' delay spectra (:func:`incoherent_spectrum`) keeps them.
+:func:`dominant_period` searches both.  These periods guide the choice of
+segment length (:mod:`phasemod.timedelays.adaptive`); the detection itself
+is :mod:`phasemod.detection`'s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from phasemod.photometry import spectrum
+from phasemod.timedelays.segments import weighted_mean_delay
+
+__all__ = ["shared_by_modes", "incoherent_spectrum", "dominant_period"]
+
+
+def _mean_curve(delays, exclude=None):
+    modes = delays[(delays["mode"] != "mean") & (delays["mode"] != exclude)]
+    tau = modes.pivot(index="time", columns="mode", values="tau")
+    err = modes.pivot(index="time", columns="mode", values="tau_err")
+    m, e = weighted_mean_delay(tau.to_numpy(), err.to_numpy(), axis=1)
+    good = np.isfinite(m) & np.isfinite(e)
+    return tau.index.to_numpy()[good], m[good], e[good]
+
+
+def shared_by_modes(delays: pd.DataFrame, freq: float, mode_noise: dict | None = None) -> float:
+    """How much of a periodicity at ``freq`` [c/d] survives leaving out any one mode.
+
+    An orbit moves every mode alike; a beat of an unresolved pair lives in
+    one mode.  Returns the smallest ratio, over the modes, of the amplitude at
+    ``freq`` of the weighted-mean delays without that mode to the amplitude
+    with all modes (1 for a perfectly shared signal; ~0 for a single mode's
+    beat).  With a single mode there is nothing to compare and 1 is returned.
+    With ``mode_noise`` (the per-mode noise levels of :func:`incoherent_spectrum`)
+    the sign-blind combination is compared instead (two pulsators, whose
+    modes move in antiphase and whose weighted mean can cancel).
+    """
+    names = [m for m in delays["mode"].unique() if m != "mean"]
+    if len(names) < 2:
+        return 1.0
+    if mode_noise is not None:
+        z2 = {name: (_mode_amplitudes(delays, name, [freq])[0] / mode_noise[name]) ** 2 for name in names}
+        full = np.sqrt(np.mean(list(z2.values())))
+        return float(min(np.sqrt(np.mean([v for k, v in z2.items() if k != name])) / full for name in names))
+    t, m, e = _mean_curve(delays)
+    full = spectrum.amplitude_at(t, m, freq, weights=1 / e**2)
+    ratios = []
+    for name in names:
+        t, m, e = _mean_curve(delays, exclude=name)
+        ratios.append(spectrum.amplitude_at(t, m, freq, weights=1 / e**2) / full if t.size > 2 else 0.0)
+    return float(min(ratios))
+
+
+def _mode_amplitudes(delays: pd.DataFrame, name: str, freqs) -> np.ndarray:
+    """Amplitude spectrum [s] of one mode's delays at ``freqs`` [c/d] (direct sums: a few thousand at most)."""
+    rows = delays[delays["mode"] == name]
+    return np.atleast_1d(spectrum.amplitude_at(rows["time"].to_numpy(), rows["tau"].to_numpy(), np.asarray(freqs),
+                                               weights=1 / rows["tau_err"].to_numpy() ** 2))
+
+
+def incoherent_spectrum(delays: pd.DataFrame, fmin: float, fmax: float, oversample: int = 10):
+    """Sign-blind combination of the modes' delay spectra: ``Z(f) = sqrt(mean_j (A_j(f) / <A_j>)^2)``.
+
+    Each mode's amplitude spectrum ``A_j`` is divided by its own mean over
+    the range, so every mode weighs by its signal-to-noise.  Unlike the
+    spectrum of the weighted-mean delays, ``Z`` keeps an orbit whose modes
+    move in antiphase (two pulsators, PB2), at the price of a lower S/N for
+    one pulsating star (no coherent sqrt(n) gain).
+
+    Returns
+    -------
+    grid : numpy.ndarray
+        Frequencies [c/d].
+    z : numpy.ndarray
+        Combined normalised amplitude (dimensionless; ~1.1 for pure noise).
+    mode_noise : dict
+        Each mode's mean amplitude [s] over the range (for :func:`shared_by_modes`).
+    """
+    names = [m for m in pd.unique(delays["mode"]) if m != "mean"]
+    grid = spectrum.frequency_grid(_mean_curve(delays)[0], fmin, fmax, oversample=oversample)
+    power, noise = np.zeros(grid.size), {}
+    for name in names:
+        amp = _mode_amplitudes(delays, name, grid)
+        noise[name] = float(np.mean(amp))
+        power += (amp / noise[name]) ** 2
+    return grid, np.sqrt(power / max(len(names), 1)), noise
+
+
+def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n_peaks=5, min_shared=0.5,
+                    incoherent=True):
+    """Strongest periodicity of the weighted-mean delays that all modes share.
+
+    The ``n_peaks`` highest local maxima of the spectrum are tried in turn; the
+    first one that survives leaving out any single mode (:func:`shared_by_modes`
+    >= ``min_shared``) is returned, so a beat signal confined to one mode is
+    not taken for an orbit.  With ``incoherent`` (and two or more modes) the
+    sign-blind combination of the modes' spectra (:func:`incoherent_spectrum`)
+    is searched the same way, and its peak wins if its S/N is higher: the
+    delays of two pulsators in one orbit are in antiphase, and their weighted
+    mean can cancel.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        Output of :func:`~phasemod.timedelays.segments.measure_time_delays`.
+    pmin, pmax : float, optional
+        Period range [d]; by default from twice the segment length (the
+        segments' Nyquist limit) to the data span.
+
+    Returns
+    -------
+    period : float
+        Period of the peak [d] (NaN if no peak is shared).
+    amplitude : float
+        Its amplitude [s].
+    snr : float
+        Amplitude over the mean amplitude of the spectrum in the range (a
+        robust noise level: it includes beat signals the formal errors miss),
+        of the weighted-mean or of the sign-blind spectrum, whichever won;
+        0 if no peak is shared.
+    """
+    t, tau, err = _mean_curve(delays)
+    span = t[-1] - t[0]
+    seg = delays.attrs.get("segment_length", 10.0)
+    pmin = 2.0 * seg if pmin is None else pmin
+    pmax = span if pmax is None else pmax
+    grid, amp = spectrum.amplitude_spectrum(t, tau, fmin=1.0 / pmax, fmax=1.0 / pmin, oversample=oversample, weights=1 / err**2)
+    noise = np.mean(amp)
+    best = (np.nan, 0.0, 0.0)
+    for k in _highest_maxima(amp, n_peaks):
+        if shared_by_modes(delays, grid[k]) >= min_shared:
+            best = (1.0 / grid[k], float(amp[k]), float(amp[k] / noise))
+            break
+    if not incoherent or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
+        return best
+    # two pulsators: modes in antiphase can cancel in the mean, not in the sign-blind combination
+    grid, z, mode_noise = incoherent_spectrum(delays, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
+    for k in _highest_maxima(z, n_peaks):
+        if shared_by_modes(delays, grid[k], mode_noise=mode_noise) >= min_shared:
+            if z[k] / np.mean(z) > best[2]:
+                best = (1.0 / grid[k], float(spectrum.amplitude_at(t, tau, grid[k], weights=1 / err**2)),
+                        float(z[k] / np.mean(z)))
+            break
+    return best
+
+
+def _highest_maxima(values: np.ndarray, n: int) -> np.ndarray:
+    """Indices of the ``n`` highest local maxima of ``values``, highest first."""
+    is_max = np.r_[values[0] > values[1], (values[1:-1] > values[:-2]) & (values[1:-1] >= values[2:]),
+                   values[-1] > values[-2]]
+    return np.flatnonzero(is_max)[np.argsort(-values[is_max])][:n]
