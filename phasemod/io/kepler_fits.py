@@ -27,7 +27,9 @@ import warnings
 import zlib
 from pathlib import Path
 
+import erfa
 import numpy as np
+from astropy.io import fits
 
 from phasemod.constants import BJD_REFERENCE, BKJD_OFFSET, DAY
 from phasemod.io.errors import IngestError, Series
@@ -137,8 +139,6 @@ def fits_cadence(path) -> str:
     the reader then rejects with its own message).  The reader checks the
     headers again, so a long-cadence name on short-cadence data is still caught.
     """
-    from astropy.io import fits
-
     words = {cadence_from_name(path)}
     if words != {"unknown"}:
         return words.pop()
@@ -161,8 +161,6 @@ def fits_cadence(path) -> str:
 
 def _open(path: Path):
     """Open a FITS file, turning astropy's truncation and checksum warnings into errors."""
-    from astropy.io import fits
-
     raw = path.read_bytes()
     if raw.startswith(b"\x1f\x8b"):  # gzipped FITS (*.fits.gz)
         try:
@@ -259,8 +257,6 @@ def read_kepler_fits(path, flux_column: str = "pdcsap", quality_bitmask=DEFAULT_
     path = Path(path)
     key = resolve_flux_column(flux_column)
     bitmask = resolve_bitmask(quality_bitmask)
-    from astropy.io import fits
-
     hdul = _open(path)
     try:
         tables = [h for h in hdul[1:] if isinstance(h, fits.BinTableHDU)]
@@ -412,8 +408,6 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
 
 def _tdb_minus_utc(jd_utc: float) -> float:
     """TDB - UTC [s] at a UTC Julian date: (TAI - UTC) + 32.184 s (TDB - TT neglected)."""
-    import erfa
-
     year, month, day, frac = erfa.jd2cal(float(jd_utc), 0.0)
     return float(erfa.dat(int(year), int(month), int(day), float(frac))) + 32.184
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import http.client
+import io
 import json
 import logging
 import os
@@ -44,6 +45,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from html.parser import HTMLParser
 from pathlib import Path
+
+from astropy.io import fits
 
 from phasemod import __version__
 from phasemod.io.canonical import LightCurveError
@@ -390,10 +393,6 @@ def check_kepler_fits(path, name: str | None = None) -> str:
     ValueError
         The message names the file and says what is wrong.
     """
-    import io
-
-    from astropy.io import fits  # imported here: astropy is slow to import
-
     path = Path(path)
     label = name or path.name
     try:

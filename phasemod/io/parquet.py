@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from phasemod import __version__
 from phasemod.io.errors import IngestError, Series
@@ -60,8 +61,6 @@ def read_parquet(path) -> Series:
     IngestError
         Not a Parquet file, missing canonical columns, no rows.
     """
-    import pyarrow.parquet as pq
-
     path = Path(path)
     try:
         table = pq.read_table(path)

@@ -30,6 +30,8 @@ import numpy as np
 from scipy import signal
 
 from phasemod.constants import KEPLER_LC_CADENCE
+from phasemod.photometry import spectrum
+from phasemod.photometry.frequencies import linear_fit
 
 
 def lowpass_kernel(cutoff, width, cadence=KEPLER_LC_CADENCE):
@@ -181,8 +183,6 @@ def sinusoid_model(time, freqs):
     callable
         ``model(flux) -> fitted sum of sinusoids`` on ``time``.
     """
-    from phasemod.photometry.frequencies import linear_fit
-
     time = np.asarray(time, dtype=float)
     freqs = np.asarray(freqs, dtype=float)
 
@@ -200,8 +200,6 @@ def strongest_peaks(time, flux, n_peaks, fmin, fmax, min_separation):
     A quick pick for :func:`highpass_lightcurve`'s protection model: no
     prewhitening, peaks at least ``min_separation`` apart.
     """
-    from phasemod.photometry import spectrum  # local import: filtering itself needs no NUFFT
-
     grid, amp = spectrum.amplitude_spectrum(time, flux, fmin=fmin, fmax=fmax, oversample=2)
     is_max = np.r_[False, (amp[1:-1] > amp[:-2]) & (amp[1:-1] >= amp[2:]), False]
     order = np.flatnonzero(is_max)[np.argsort(-amp[is_max])]

@@ -32,8 +32,9 @@ import numpy as np
 import pandas as pd
 from scipy import linalg
 
-from phasemod.photometry import spectrum
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
+from phasemod.orbit import mass_function
+from phasemod.photometry import spectrum
 
 TWO_PI = 2.0 * np.pi
 
@@ -397,8 +398,6 @@ def phase_modulation_sidelobes(
     numpy.ndarray of bool
         One flag per row of ``modes``.
     """
-    from phasemod.orbit import mass_function
-
     f = modes["frequency"].to_numpy()
     amp = modes["amplitude"].to_numpy() if "amplitude" in modes else np.ones(f.size)
     use = modes["use"].to_numpy().astype(bool)

@@ -39,6 +39,7 @@ from phasemod.simulate.lightcurve import (
     red_noise,
     rv_epochs,
     simulate_star,
+    truth_scalars,
     white_noise,
 )
 from phasemod.simulate.spectra import (
@@ -65,7 +66,7 @@ __all__ = [
     "write_hare_catalogue",
     "DEFAULT_T_REF", "SIMULATOR_VERSION", "TAU_METHODS", "StarSpec", "draw_rv_times", "low_frequency_signal",
     "orbit_time_delay", "parse_quarters", "pulsation_signal", "red_noise", "rv_epochs", "simulate_star",
-    "white_noise",
+    "truth_scalars", "white_noise",
     "MODE_COLUMNS", "SPECTRUM_KINDS", "make_spectrum", "mode_table", "radial_frequencies",
     "radial_modes_spectrum", "typical_spectrum",
     "KEPLER_NYQUIST", "KEPLER_QUARTERS_BKJD", "barycentric_correction", "download_gaps",

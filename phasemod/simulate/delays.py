@@ -2,7 +2,7 @@
 
 The delays of eq 12 (segment-averaged, :func:`phasemod.orbit.time_delay_series`)
 at segment mid-times, with seeded Gaussian noise, in the long table format of
-:func:`phasemod.timedelays.timedelay.measure_time_delays` (``mode == "mean"`` rows).
+:func:`phasemod.timedelays.measure_time_delays` (``mode == "mean"`` rows).
 """
 
 from __future__ import annotations

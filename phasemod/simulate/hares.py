@@ -29,16 +29,19 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from phasemod import __version__ as PHASEMOD_VERSION
 from phasemod import orbit
 from phasemod.seeding import target_rng
+from phasemod.simulate import writers
 from phasemod.simulate.lightcurve import (
     DEFAULT_T_REF,
     SIMULATOR_VERSION,
     StarSpec,
-    _truth_scalars,
     simulate_star,
+    truth_scalars,
 )
 
 __all__ = [
@@ -252,7 +255,7 @@ def hare_targets(n: int, prefix: str = "hare") -> list[str]:
 
 
 def _truth_row(spec: StarSpec, seed: int, target: str) -> dict:
-    row = _truth_scalars(spec, seed, target, spec.tp)
+    row = truth_scalars(spec, seed, target, spec.tp)
     if spec.modes is not None:
         n_modes = len(spec.modes)
     else:
@@ -296,9 +299,6 @@ def hare_catalogue(n: int, seed: int = 0, distributions: HareDistributions | dic
 
 def _write_parquet(df: pd.DataFrame, path: Path, provenance: dict) -> None:
     """Write Parquet atomically, with the provenance as JSON schema metadata."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     meta[b"phasemod"] = json.dumps(provenance, default=str).encode()
@@ -340,9 +340,6 @@ def write_hare_catalogue(directory, n: int, seed: int = 0,
     """
     if lc_format not in ("text", "fits"):
         raise ValueError(f"lc_format must be 'text' or 'fits', got {lc_format!r}")
-    # The writers live in a sibling module written separately; import lazily.
-    from phasemod.simulate import writers
-
     d = distributions if isinstance(distributions, HareDistributions) else HareDistributions.from_dict(
         distributions)
     out = Path(directory)

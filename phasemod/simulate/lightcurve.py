@@ -49,6 +49,7 @@ __all__ = [
     "draw_rv_times",
     "rv_epochs",
     "simulate_star",
+    "truth_scalars",
 ]
 
 #: Version of the simulator's output; bump when the same seed gives other numbers.
@@ -600,14 +601,38 @@ def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare"):
     lc = make_lightcurve(time, flux, np.full(time.size, float(spec.noise_mmag)), quarter, provenance)
 
     modes = pd.concat(mode_parts, ignore_index=True)[["star", "l", "nu", "amp", "phase"]]
-    truth = _truth_scalars(spec, seed, target, tp)
+    truth = truth_scalars(spec, seed, target, tp)
     truth.update(n_modes=len(modes1), n_modes2=0 if modes2 is None else len(modes2), n_points=int(time.size),
                  modes=modes, low_frequency=low_modes, rv1=rv1, rv2=rv2, tau1=tau1, tau2=tau2)
     return lc, truth
 
 
-def _truth_scalars(spec: StarSpec, seed, target, tp) -> dict:
-    """The orbit and star parameters of ``spec`` plus derived quantities (NaN if not applicable)."""
+def truth_scalars(spec: StarSpec, seed, target, tp) -> dict:
+    """The true parameters of a simulated system, one scalar each: a truth-table row.
+
+    Parameters
+    ----------
+    spec : StarSpec
+        The system simulated.
+    seed : int
+        The simulation seed.
+    target : str
+        Target id.
+    tp : float
+        Time of periastron [BJD - 2400000] (``spec.tp``); NaN without an orbit.
+
+    Returns
+    -------
+    dict
+        The orbit (``porb`` [d], ``asini`` [s], ``e``, ``varpi`` [rad],
+        ``phi_p``, ``tp``), the second pulsator's ``q``, ``asini2`` [s] and
+        ``varpi2`` [rad], the derived ``mass_function`` and ``m2_min``
+        [Msun] and RV semi-amplitudes ``k1``, ``k2`` [km/s], ``m1`` [Msun],
+        ``noise_mmag`` [mmag], the spectrum kind, ``tau_method`` and the
+        simulator version.  NaN where a quantity does not apply (the orbit of
+        a single star, the second star of a PB1 system); ``asini`` is 0 for a
+        single star.
+    """
     nan = math.nan
     binary = spec.is_binary
     fm = float(orbit.mass_function(spec.porb, spec.asini)) if binary else nan

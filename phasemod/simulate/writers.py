@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from astropy.io import fits
 
 from phasemod import __version__
 from phasemod.constants import BJD_REFERENCE, BKJD_OFFSET, BKJD_TO_CATALOGUE, KEPLER_LC_CADENCE
@@ -146,8 +147,6 @@ def write_kepler_fits(
     list of pathlib.Path
         The files written, in quarter order.
     """
-    from astropy.io import fits
-
     validate_lightcurve(lc, name="light curve to write")
     if cadence not in ("long", "short"):
         raise ValueError(f"cadence must be 'long' or 'short', got {cadence!r}")

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import time as clock
+import types
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
+from astropy.io import fits
 from scipy import stats
 
 from phasemod import orbit
@@ -21,6 +24,7 @@ from phasemod.simulate import (
     StarSpec,
     draw_star_spec,
     hare_catalogue,
+    hares,
     kepler_timestamps,
     low_frequency_signal,
     make_spectrum,
@@ -419,11 +423,6 @@ def test_fixing_a_parameter_keeps_the_other_draws():
 
 def test_catalogue_writer_with_stub_writers(tmp_path, monkeypatch):
     """The catalogue's own files (truth, modes, targets, RVs), with stand-in light-curve writers."""
-    import sys
-    import types
-
-    import phasemod.simulate
-
     calls = []
 
     def write_text_lightcurve(lc, path, time_format="bjd-2400000", flux_type="mmag"):
@@ -442,8 +441,7 @@ def test_catalogue_writer_with_stub_writers(tmp_path, monkeypatch):
 
     stub = types.SimpleNamespace(write_text_lightcurve=write_text_lightcurve,
                                  write_kepler_fits=write_kepler_fits)
-    monkeypatch.setitem(sys.modules, "phasemod.simulate.writers", stub)
-    monkeypatch.setattr(phasemod.simulate, "writers", stub, raising=False)
+    monkeypatch.setattr(hares, "writers", stub)  # the module write_hare_catalogue writes through
     dists = {"quarters": (1,), "n_rv": 4, "fraction_pb2": 0.5, "fraction_single": 0.2}
     table = write_hare_catalogue(tmp_path / "text", n=4, seed=11, distributions=dists)
     truth = pd.read_parquet(tmp_path / "text" / "truth.parquet")
@@ -467,28 +465,22 @@ def test_catalogue_writer_with_stub_writers(tmp_path, monkeypatch):
     assert (modes.groupby("target").size() == truth.set_index("target")["n_modes"] + truth.set_index(
         "target")["n_modes2"]).all()
     calls.clear()
-    fits = write_hare_catalogue(tmp_path / "fits", n=2, seed=11, distributions=dists, lc_format="fits")
+    fits_truth = write_hare_catalogue(tmp_path / "fits", n=2, seed=11, distributions=dists, lc_format="fits")
     assert [c[1] for c in calls] == [100_000_001, 100_000_002]
-    assert fits["path"].str.endswith("_llc.fits").all()
+    assert fits_truth["path"].str.endswith("_llc.fits").all()
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("phasemod.simulate.writers") is None,
-    reason="phasemod.simulate.writers (light-curve writers, written separately) is not available yet",
-)
 def test_write_hare_catalogue(tmp_path):
     dists = {"quarters": (1,), "n_rv": 4, "fraction_pb2": 0.5, "fraction_single": 0.0}
     table = write_hare_catalogue(tmp_path, n=3, seed=11, distributions=dists)
     truth = pd.read_parquet(tmp_path / "truth.parquet")
     pd.testing.assert_frame_equal(truth, table.reset_index(drop=True), check_dtype=False)
-    import pyarrow.parquet as pq
-
     meta = json.loads(pq.read_schema(tmp_path / "truth.parquet").metadata[b"phasemod"])
     assert meta["seed"] == 11
     expected = hare_catalogue(3, seed=11, distributions=dists)
     np.testing.assert_allclose(truth["porb"], expected["porb"])
     for path in truth["path"]:
-        assert all(p and __import__("pathlib").Path(p).exists() for p in path.split(";"))
+        assert all(p and Path(p).exists() for p in path.split(";"))
     targets = pd.read_csv(tmp_path / "targets.csv")
     assert list(targets["target"]) == list(truth["target"])
     modes = pd.read_parquet(tmp_path / "modes.parquet")
@@ -496,8 +488,6 @@ def test_write_hare_catalogue(tmp_path):
     rv = pd.read_csv(targets["rv_path"][0], header=None)
     assert rv.shape == (4, 3)
     fits_table = write_hare_catalogue(tmp_path / "fits", n=1, seed=11, distributions=dists, lc_format="fits")
-    from astropy.io import fits
-
     with fits.open(fits_table["path"][0]) as hdul:
         assert hdul[0].header["KEPLERID"] == 100_000_001 and hdul[0].header["QUARTER"] == 1
         bkjd = hdul[1].data["TIME"]
