@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from astropy.io import fits
 from scipy.ndimage import median_filter
 
 from phasemod.io import IngestError, read_lightcurve
@@ -129,10 +131,6 @@ def test_published_phases_and_brightness_sign(mag_lc, modes):
 
 @pytest.fixture(scope="module")
 def legacy_raw():
-    import warnings
-
-    from astropy.io import fits
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # two blank non-standard cards (SCPKEY, PARALLAX) in the 2010 header
         hdul = fits.open(LEGACY)

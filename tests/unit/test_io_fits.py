@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
 import shutil
@@ -120,8 +121,6 @@ def test_paths_list_glob_folder_agree_and_provenance(tmp_path):
 
 
 def test_gzipped_files_read_like_plain_ones(tmp_path):
-    import gzip
-
     lc = star()
     paths = write_kepler_fits(lc, tmp_path / "plain", 17)
     (tmp_path / "gz").mkdir()

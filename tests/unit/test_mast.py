@@ -14,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mast_mirror import MastMirror, build_mirror, fake_lightcurve  # noqa: E402
 
+from phasemod.io import read_lightcurve  # noqa: E402
 from phasemod.io.canonical import LightCurveError  # noqa: E402
 from phasemod.io.mast import (  # noqa: E402
     DEFAULT_BASE_URL,
@@ -124,8 +126,6 @@ def test_check_kepler_fits_names_the_problem(tmp_path, llc):
     with pytest.raises(ValueError, match=f"{garbage.name}: not a readable FITS file"):
         check_kepler_fits(garbage)
     # A valid FITS file without light-curve columns.
-    from astropy.io import fits
-
     other = tmp_path / "other.fits"
     table = fits.BinTableHDU.from_columns([fits.Column("FLUX", "E", array=np.ones(3))])
     fits.HDUList([fits.PrimaryHDU(), table]).writeto(other)
@@ -354,8 +354,6 @@ def test_cached_legacy_file_is_accepted(mirror, tmp_path):
 
 def test_downloaded_files_read_back_as_the_written_light_curve(mirror, mirror_files, tmp_path):
     """End to end: archive layout -> download -> phasemod.io reader gives back the injected times and flux."""
-    from phasemod.io import read_lightcurve
-
     result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
     lc = read_lightcurve([str(p) for p in result.paths], clip_sigma=None, min_span_days=0.0)
     truth = fake_lightcurve(KIC, quarters=(1, 2, 3))

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import special
 
 from phasemod import orbit
 from phasemod.constants import C_LIGHT, DAY, MJUP_IN_MSUN
@@ -84,8 +85,6 @@ def test_fourier_coefficients_tend_to_a_single_sinusoid_for_circular_orbits():
 
 @pytest.mark.parametrize("varpi", [0.4, 2.0, 3.5, 5.5])
 def test_fourier_phase_quadrants_follow_eq10(varpi):
-    from scipy import special
-
     e, n = 0.5, np.arange(1, 6)
     _, vartheta = orbit.fourier_coefficients(e, varpi, 5)
     base = np.arctan(e / np.sqrt(1 - e**2) * special.jvp(n, n * e) / special.jv(n, n * e) * np.tan(varpi))

@@ -9,6 +9,7 @@ from phasemod.photometry import frequencies
 from phasemod.simulate import simulate_star
 from phasemod.simulate.timestamps import kepler_timestamps
 from phasemod.config import defaults
+from phasemod.fitting.likelihood import segment_mean_delay
 from phasemod.timedelays.hound import target_time_delays
 
 TD_OPTIONS = defaults("timedelays")  # the survey's time-delay settings
@@ -135,8 +136,6 @@ def test_phase_modulation_sidelobes_recognised():
 
 def _orbit_scale(delays, info, porb, asini, e, varpi, tp, mode="mean"):
     """Least-squares scale of the delays against the true segment-averaged orbit, and rms / error."""
-    from phasemod.fitting.likelihood import segment_mean_delay
-
     g = delays[delays["mode"] == mode]
     t, tau, err = g["time"].to_numpy(), g["tau"].to_numpy(), g["tau_err"].to_numpy()
     model = segment_mean_delay(t, porb, asini, e, varpi, tp, info["segment_length"])

@@ -1,6 +1,7 @@
 """Time delays on simulated stars: injected orbits recovered within their errors."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from phasemod import orbit, timedelays
@@ -89,8 +90,6 @@ def test_segments_skip_gaps_and_honour_the_coverage_threshold():
 
 def _two_pulsator_delays(porb=15.0, asini=40.0, err=10.0, n=400, seed=3):
     """Delays of two stars in one orbit: modes 0, 1 of star 1 and 2, 3 of star 2 (antiphase), equal weights."""
-    import pandas as pd
-
     rng = np.random.default_rng(seed)
     t = 55000.0 + 2.5 * np.arange(n)
     signal = asini * np.sin(2 * np.pi * t / porb)

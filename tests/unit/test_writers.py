@@ -6,6 +6,7 @@ import json
 import re
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from astropy.io import fits
 
@@ -160,8 +161,6 @@ def test_text_writer_values(tmp_path, time_format, flux_type, sep):
 
 
 def test_parquet_round_trip_and_schema(tmp_path):
-    import pyarrow.parquet as pq
-
     lc = star(quarters=(2, 3), n=300)
     lc.attrs["provenance"] = {"source": "test", "seed": 3}
     path = write_lightcurve_parquet(lc, tmp_path / "lc.parquet")
