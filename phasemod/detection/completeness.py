@@ -4,8 +4,8 @@ Orbits drawn over a grid of (P, a1 sin i / c) cells, with eccentricities and
 angles from configurable distributions, are added to the target's measured
 weighted-mean delays as segment averages (paper eq 12, via
 :func:`phasemod.orbit.time_delay_series` with the segment length); each
-injected curve then goes through the detection step of
-:mod:`phasemod.detection.detect` (the same null model, prewhitened spurious
+injected curve then goes through the detection search of
+:mod:`phasemod.detection.search` (the same null model, prewhitened spurious
 frequencies, thresholds and noise estimate, vectorised over all injections
 at once).  Since an orbit delays every mode equally, adding it to the mean
 curve is the same as adding it to every mode; the mode-consistency check is
@@ -30,6 +30,7 @@ Every draw comes from :func:`phasemod.seeding.target_rng` (purpose
 
 from __future__ import annotations
 
+import copy
 import time as _time
 from dataclasses import asdict, dataclass, field, fields
 
@@ -37,7 +38,10 @@ import numpy as np
 import pandas as pd
 
 from phasemod import orbit
-from phasemod.detection import detect
+from phasemod.config import defaults
+from phasemod.detection.classification import classify, spurious_list
+from phasemod.detection.config import DetectConfig
+from phasemod.detection.search import DelaySearch, mean_delays, segment_length_of
 from phasemod.seeding import target_rng
 
 __all__ = [
@@ -68,10 +72,16 @@ COMPLETENESS_COLUMNS = {
     "fraction_err": ("", "binomial 1-sigma error of the fraction (Wilson, 68 per cent)"),
 }
 
+#: The schema's ``completeness`` section: the one place where these defaults are written.
+_SCHEMA = defaults("completeness")
+
+
 
 @dataclass(frozen=True)
 class CompletenessConfig:
     """Settings of the injection-recovery test (the config's ``completeness`` section).
+
+    The defaults are those of the config schema (``docs/config.md``).
 
     Attributes
     ----------
@@ -95,22 +105,23 @@ class CompletenessConfig:
         Relative size of the last harmonic kept in eq 12 (:func:`harmonics_needed`).
     """
 
-    porb_min: float = 10.0
-    porb_max: float = 3000.0
-    n_porb: int = 12
-    asini_min: float | None = None
-    asini_max: float | None = None
-    asini_min_factor: float = 0.25
-    asini_max_factor: float = 25.0
-    n_asini: int = 10
-    n_per_cell: int = 10
-    eccentricity: dict = field(default_factory=lambda: {"distribution": "uniform", "low": 0.0, "high": 0.8})
-    varpi: dict = field(default_factory=lambda: {"distribution": "uniform", "low": 0.0, "high": 2.0 * np.pi})
-    phi_p: dict = field(default_factory=lambda: {"distribution": "uniform", "low": 0.0, "high": 1.0})
-    harmonics_tol: float = 1e-4
+    porb_min: float = field(default=_SCHEMA["porb_min"])
+    porb_max: float = field(default=_SCHEMA["porb_max"])
+    n_porb: int = field(default=_SCHEMA["n_porb"])
+    asini_min: float | None = field(default=_SCHEMA["asini_min"])
+    asini_max: float | None = field(default=_SCHEMA["asini_max"])
+    asini_min_factor: float = field(default=_SCHEMA["asini_min_factor"])
+    asini_max_factor: float = field(default=_SCHEMA["asini_max_factor"])
+    n_asini: int = field(default=_SCHEMA["n_asini"])
+    n_per_cell: int = field(default=_SCHEMA["n_per_cell"])
+    # The distributions are dicts: each instance gets its own copy.
+    eccentricity: dict = field(default_factory=lambda: copy.deepcopy(_SCHEMA["eccentricity"]))
+    varpi: dict = field(default_factory=lambda: copy.deepcopy(_SCHEMA["varpi"]))
+    phi_p: dict = field(default_factory=lambda: copy.deepcopy(_SCHEMA["phi_p"]))
+    harmonics_tol: float = field(default=_SCHEMA["harmonics_tol"])
 
     @classmethod
-    def from_mapping(cls, mapping=None, **overrides) -> "CompletenessConfig":
+    def from_mapping(cls, mapping=None, **overrides) -> CompletenessConfig:
         """Build from a config dict; unknown keys are an error."""
         values = dict(mapping or {})
         values.update(overrides)
@@ -123,16 +134,18 @@ class CompletenessConfig:
             raise ValueError("completeness config: need 0 < porb_min < porb_max and positive cell counts")
         return cfg
 
+    @classmethod
+    def from_any(cls, config=None) -> CompletenessConfig:
+        """A CompletenessConfig from None (the defaults), a CompletenessConfig (itself) or a mapping."""
+        if config is None:
+            return cls()
+        if isinstance(config, cls):
+            return config
+        return cls.from_mapping(config)
+
     def as_dict(self) -> dict:
+        """The settings as a plain dict (the ``completeness`` section)."""
         return asdict(self)
-
-
-def _completeness_config(config) -> CompletenessConfig:
-    if config is None:
-        return CompletenessConfig()
-    if isinstance(config, CompletenessConfig):
-        return config
-    return CompletenessConfig.from_mapping(config)
 
 
 def draw_values(rng, spec: dict, n: int) -> np.ndarray:
@@ -247,9 +260,9 @@ def inject_and_recover(
     Parameters
     ----------
     delays : pandas.DataFrame
-        The target's time-delay table (as for :func:`phasemod.detection.detect.classify`).
+        The target's time-delay table (as for :func:`phasemod.detection.classification.classify`).
     config : CompletenessConfig or dict, optional
-    detect_config : phasemod.detection.detect.DetectConfig or dict, optional
+    detect_config : phasemod.detection.config.DetectConfig or dict, optional
         The detection settings (the same as for classification).
     detection : dict, optional
         The target's classify row (for its noise and spurious frequencies);
@@ -277,18 +290,18 @@ def inject_and_recover(
         ``peak_frequency``, ``recovered``, ``route`` (peak | curvature | none).
     """
     start = _time.perf_counter()
-    cfg = _completeness_config(config)
-    dcfg = detect._config(detect_config)
+    cfg = CompletenessConfig.from_any(config)
+    dcfg = DetectConfig.from_any(detect_config)
     if detection is None:
-        detection = detect.classify(delays, dcfg, target=target, segment_length=segment_length)
+        detection = classify(delays, dcfg, target=target, segment_length=segment_length)
     empty = pd.DataFrame({c: pd.Series(dtype=str if c == "target" else float) for c in COMPLETENESS_COLUMNS})
     if detection["status"] == "unsuitable":
         info = {"seconds": _time.perf_counter() - start, "n_injections": 0, "asini_reference": np.nan}
         return (empty, info, pd.DataFrame()) if return_injections else (empty, info)
 
-    t, y, e = detect.mean_delays(delays)
-    seg = float(segment_length) if segment_length is not None else detect.segment_length_of(delays)
-    search = detect.DelaySearch(t, e, seg, dcfg, prewhiten=detect.spurious_list(detection))
+    t, y, e = mean_delays(delays)
+    seg = float(segment_length) if segment_length is not None else segment_length_of(delays)
+    search = DelaySearch(t, e, seg, dcfg, prewhiten=spurious_list(detection))
     base = search.evaluate(y)
     base_amp = base["amp"][:, 0]
     base_curv = bool(base["curvature_detected"][0])

@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 
 from phasemod import orbit
-from phasemod.detection import detect
+from phasemod.detection.classification import classify
+from phasemod.detection.config import DetectConfig
 from phasemod.config import settings
 from phasemod.constants import DAY
 from phasemod.photometry.frequencies import sinusoids
@@ -106,7 +107,7 @@ def whole_hound_recovery(
         One row per injection, :data:`INJECTION_COLUMNS`.
     """
     cfg = settings(config)
-    detect_config = detect.DetectConfig.from_mapping(cfg["detect"])
+    detect_config = DetectConfig.from_mapping(cfg["detect"])
     rng = target_rng(seed, target, "injection")
     time = np.asarray(time, dtype=float)
     span = time[-1] - time[0]
@@ -118,7 +119,7 @@ def whole_hound_recovery(
         tp = float(time[0] + rng.uniform(0.0, porb))
         injected = inject_orbit(time, flux, modes, porb, asini, e, varpi, tp)
         _, delays, _ = filtered_star_delays(time, injected, cfg)
-        row = detect.classify(delays, detect_config, target=target, seed=seed)
+        row = classify(delays, detect_config, target=target, seed=seed)
         found = row["status"] == "binary" and abs(row["peak_period"] / porb - 1) < 0.05
         found |= row["status"] == "long_period_candidate" and porb > span
         rows.append(

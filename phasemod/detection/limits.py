@@ -12,7 +12,7 @@ and noise level, and includes what the paper's figure leaves out:
   at alias frequencies (the search sees whatever the sampled curve shows);
 * the loss for P > T: only an arc of the orbit is seen, and the gradient
   fitted out of the null model (paper Sect 3.2) absorbs part of it; the
-  curvature test (:mod:`phasemod.detection.detect`) takes over there.
+  curvature test (:mod:`phasemod.detection.search`) takes over there.
 
 The limit at one period is the a1 sin i / c at which half of all circular
 orbits (over orbital phase) are detected: for each of ``n_phase`` phases the
@@ -27,7 +27,8 @@ the limit is the median over phase.  Injection and recovery
 50 per cent completeness contour as an alternative column.
 
 Masses: m2 from the mass function of (P, a1 sin i / c) with m1 from the
-target (default 1.8 Msun, as in the paper) and sin i = 1:
+target (the survey setting ``m1``, 1.8 Msun as in the paper, where the
+target gives none) and sin i = 1:
 :func:`phasemod.orbit.mass_function` and :func:`phasemod.orbit.min_companion_mass`.
 """
 
@@ -37,10 +38,12 @@ import numpy as np
 import pandas as pd
 
 from phasemod import orbit
-from phasemod.detection import detect
+from phasemod.config import defaults
+from phasemod.detection.classification import classify, spurious_list
+from phasemod.detection.config import DetectConfig
+from phasemod.detection.search import DelaySearch, mean_delays, segment_length_of
 
 __all__ = [
-    "DEFAULT_M1",
     "LIMIT_COLUMNS",
     "period_grid",
     "mass_limit",
@@ -50,9 +53,6 @@ __all__ = [
     "detection_limits",
     "add_completeness_limits",
 ]
-
-#: Primary mass [Msun] when the target gives none (paper Fig limits).
-DEFAULT_M1 = 1.8
 
 #: Column metadata {column: (unit, description)} of detection_limits.parquet (long form).
 LIMIT_COLUMNS = {
@@ -81,15 +81,25 @@ LIMIT_COLUMNS = {
 }
 
 
-def period_grid(pmin=10.0, pmax=3000.0, n=40) -> np.ndarray:
-    """Log-spaced orbital periods [d] (default 10-3000 d, 40 points)."""
+def period_grid(pmin=None, pmax=None, n=None) -> np.ndarray:
+    """Log-spaced orbital periods [d] from ``pmin`` to ``pmax`` [d], ``n`` points.
+
+    Each argument left None is the survey's ``limits`` setting
+    (``porb_min``, ``porb_max``, ``n_porb``: 10-3000 d, 40 points).
+    """
+    schema = defaults("limits")
+    pmin = schema["porb_min"] if pmin is None else pmin
+    pmax = schema["porb_max"] if pmax is None else pmax
+    n = schema["n_porb"] if n is None else n
     if not (0 < pmin < pmax) or int(n) < 2:
         raise ValueError(f"period_grid: need 0 < pmin < pmax and n >= 2, got {pmin}, {pmax}, {n}")
     return np.geomspace(float(pmin), float(pmax), int(n))
 
 
-def mass_limit(porb, asini, m1=DEFAULT_M1, sin_i=1.0):
+def mass_limit(porb, asini, m1, sin_i=1.0):
     """Companion mass m2 [Msun] of an orbit of period ``porb`` [d] and a1 sin i / c = ``asini`` [s].
+
+    ``m1`` is the primary mass [Msun] and ``sin_i`` the sine of the inclination.
 
     The real root of ``(m2 sin i)^3 = f (m1 + m2)^2`` with the mass function f
     of paper eq 36; infinite ``asini`` gives infinite mass, NaN gives NaN.
@@ -131,12 +141,12 @@ def circular_curves(time, porb, phase, segment_length):
     return -np.sinc(segment_length / porb)[None, :] * np.sin(2.0 * np.pi * cycles)
 
 
-def circular_response(search: detect.DelaySearch, porb, n_phase=16):
+def circular_response(search: DelaySearch, porb, n_phase=16):
     """Peak height and curvature chi^2 of noiseless unit circular orbits on a target's sampling.
 
     Parameters
     ----------
-    search : phasemod.detection.detect.DelaySearch
+    search : phasemod.detection.search.DelaySearch
     porb : array_like, shape (P,)
         Periods [d].
     n_phase : int
@@ -155,19 +165,19 @@ def circular_response(search: detect.DelaySearch, porb, n_phase=16):
     phase = (np.arange(n_phase) + 0.5) / n_phase
     pp, ph = np.meshgrid(porb, phase, indexing="ij")
     curves = circular_curves(search.time, pp, ph, search.segment_length)
-    keep = search._masks(())
+    keep = search.frequency_mask()
     amp = search.amplitudes(curves)
     r = np.max(amp[keep], axis=0).reshape(pp.shape)
     q = search.curvature_statistics(curves)["delta_chi2"].reshape(pp.shape)
     return r, q
 
 
-def asini_limits(search: detect.DelaySearch, noise, reduced_chi2, porb, n_phase=16) -> dict:
+def asini_limits(search: DelaySearch, noise, reduced_chi2, porb, n_phase=16) -> dict:
     """Minimum detectable a1 sin i / c [s] of circular orbits at each period.
 
     Parameters
     ----------
-    search : phasemod.detection.detect.DelaySearch
+    search : phasemod.detection.search.DelaySearch
         The target's search (its config gives the thresholds).
     noise : float
         Noise level (mean amplitude) of the target's time-delay spectrum [s].
@@ -215,16 +225,16 @@ def detection_limits(
     Parameters
     ----------
     delays : pandas.DataFrame
-        The target's time-delay table (as for :func:`phasemod.detection.detect.classify`).
+        The target's time-delay table (as for :func:`phasemod.detection.classification.classify`).
     porb : array_like, optional
-        Periods [d]; :func:`period_grid` by default (10-3000 d, 40 points).
+        Periods [d]; :func:`period_grid` by default (the ``limits`` settings).
     m1 : float, optional
-        Primary mass [Msun]; :data:`DEFAULT_M1` (1.8) if None or NaN.
+        Primary mass [Msun]; the survey setting ``m1`` (1.8) if None or NaN.
     config : DetectConfig or dict, optional
         Detection settings (thresholds); the same as for classification.
     target : str
     detection : dict, optional
-        The target's :func:`phasemod.detection.detect.classify` row; computed if not
+        The target's :func:`phasemod.detection.classification.classify` row; computed if not
         given.  Its noise level and prewhitened spurious frequencies are used.
     segment_length : float, optional
         Delta t [d]; from the table if not given.
@@ -236,16 +246,16 @@ def detection_limits(
     pandas.DataFrame
         One row per period; empty (with the columns) if the target is unsuitable.
     """
-    cfg = detect._config(config)
+    cfg = DetectConfig.from_any(config)
     porb = period_grid() if porb is None else np.asarray(porb, dtype=float)
-    m1 = DEFAULT_M1 if m1 is None or not np.isfinite(m1) else float(m1)
+    m1 = float(defaults()["m1"]) if m1 is None or not np.isfinite(m1) else float(m1)
     if detection is None:
-        detection = detect.classify(delays, cfg, target=target, segment_length=segment_length)
+        detection = classify(delays, cfg, target=target, segment_length=segment_length)
     if detection["status"] == "unsuitable":
         return pd.DataFrame({c: pd.Series(dtype=str if c == "target" else float) for c in LIMIT_COLUMNS})
-    t, y, e = detect.mean_delays(delays)
-    seg = float(segment_length) if segment_length is not None else detect.segment_length_of(delays)
-    search = detect.DelaySearch(t, e, seg, cfg, prewhiten=detect.spurious_list(detection))
+    t, y, e = mean_delays(delays)
+    seg = float(segment_length) if segment_length is not None else segment_length_of(delays)
+    search = DelaySearch(t, e, seg, cfg, prewhiten=spurious_list(detection))
     red = float(search.curvature_statistics(y)["reduced_chi2_poly"][0])
     lim = asini_limits(search, float(detection["noise"]), red, porb, n_phase)
     return pd.DataFrame(

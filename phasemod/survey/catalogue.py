@@ -16,6 +16,9 @@ import json
 import numpy as np
 import pandas as pd
 
+from phasemod.detection.completeness import COMPLETENESS_COLUMNS
+from phasemod.detection.injection import INJECTION_COLUMNS
+from phasemod.detection.limits import LIMIT_COLUMNS
 from phasemod.tables import target_row
 
 TARGET_COLUMNS = {
@@ -155,10 +158,6 @@ def gather(tables: dict) -> dict:
         ``frequencies``, ``timedelays``, ``detection_limits``,
         ``completeness`` and ``candidates``.
     """
-    from phasemod.detection.completeness import COMPLETENESS_COLUMNS
-    from phasemod.detection.injection import INJECTION_COLUMNS
-    from phasemod.detection.limits import LIMIT_COLUMNS
-
     stacked = {name: _concat(frames) for name, frames in tables.items()}
     status, freqs, info = stacked["status"], stacked["frequencies"], stacked["info"]
     detections, limits = stacked["detections"], stacked["limits"]

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from phasemod import detection, orbit
+from phasemod.config import defaults
 from phasemod.detection import completeness, limits
 
 SEG = 10.0
@@ -131,6 +132,16 @@ def test_distributions_and_bad_config():
         completeness.draw_values(rng, {"distribution": "thermal"}, 3)
     with pytest.raises(ValueError, match="unknown key"):
         completeness.CompletenessConfig.from_mapping({"n_cells": 3})
+
+
+def test_completeness_defaults_are_the_config_schema():
+    cfg = completeness.CompletenessConfig()
+    assert cfg.as_dict() == defaults("completeness")
+    assert completeness.CompletenessConfig.from_any(None) == cfg
+    assert completeness.CompletenessConfig.from_any(cfg) is cfg
+    assert completeness.CompletenessConfig.from_any({"n_per_cell": 3}).n_per_cell == 3
+    # each instance owns its distribution dicts
+    assert completeness.CompletenessConfig().eccentricity is not cfg.eccentricity
 
 
 def test_unsuitable_target_gives_an_empty_table():

@@ -14,6 +14,7 @@ import pytest
 from conftest import load_magnitude_lightcurve, published_modes
 
 from phasemod import detection, orbit, timedelays
+from phasemod.config import defaults
 from phasemod.photometry import spectrum
 
 SEG = 10.0
@@ -94,7 +95,7 @@ def test_noise_level_is_the_mean_rayleigh_amplitude_of_white_noise(kepler_like):
 
 def test_single_stars_are_flagged_less_than_one_percent_of_the_time():
     t, err = sampling(4)
-    res = detection.false_alarm_rate(t, err, SEG, n_trials=2000, rng=np.random.default_rng(5))
+    res = detection.simulated_false_alarm_rate(t, err, SEG, n_trials=2000, rng=np.random.default_rng(5))
     assert res["flagged"] < 0.01, res["flagged"]  # measured: ~0.3 per cent
     # ...and the test can fail: a threshold of 3 would flag far more
     assert np.mean(res["snr"] >= 3.0) > 0.1
@@ -112,7 +113,7 @@ def test_single_stars_are_flagged_less_than_one_percent_of_the_time():
 def test_shorter_and_denser_samplings_stay_below_one_percent():
     for kw in ({"span": 700.0}, {"span": 1470.0, "segment_length": 5.0}):
         t, err = sampling(6, **kw)
-        res = detection.false_alarm_rate(
+        res = detection.simulated_false_alarm_rate(
             t, err, kw.get("segment_length", SEG), n_trials=1000, rng=np.random.default_rng(7)
         )
         assert res["flagged"] < 0.01, (kw, res["flagged"])
@@ -164,8 +165,8 @@ def test_pb2_orbit_in_antiphase_is_common_to_all_modes():
     d = multimode_star(rng, t, orbit_kw=orb, n_modes=6)
     flip = d["mode"].isin(["3", "4", "5"])
     d.loc[flip, "tau"] = -d.loc[flip, "tau"] + 2 * orbit.time_delay_mean(30.0, 0.3, 2.0)
-    modes = detection.detect._mode_curves(d)
-    basis = detection.detect._sinusoid_basis(1 / 120.0, 0.5 * (t[0] + t[-1]))
+    modes = detection.mode_curves(d)
+    basis = detection.sinusoid_basis(1 / 120.0, 0.5 * (t[0] + t[-1]))
     assert detection.mode_consistency(modes, basis, 0.5 * (t[0] + t[-1]), t[-1] - t[0])["p"] > 1e-3
     strict = detection.mode_consistency(modes, basis, 0.5 * (t[0] + t[-1]), t[-1] - t[0], antiphase=False)
     assert strict["p"] < 1e-6
@@ -241,6 +242,25 @@ def test_too_few_segments_are_unsuitable_and_bad_config_is_rejected():
         detection.DetectConfig.from_mapping({"snr_treshold": 4})
     with pytest.raises(ValueError, match="lacks column"):
         detection.classify(pd.DataFrame({"time": [1.0], "tau": [0.0]}))
+
+
+def test_detect_defaults_are_the_config_schema():
+    # One place for defaults: a library call without a config detects as the survey does.
+    assert detection.DetectConfig().as_dict() == defaults("detect")
+    assert detection.DetectConfig.from_any(None) == detection.DetectConfig.from_mapping({})
+    cfg = detection.DetectConfig.from_mapping({"snr_threshold": 5.0})
+    assert detection.DetectConfig.from_any(cfg) is cfg
+    assert detection.DetectConfig.from_any({"snr_threshold": 5.0}) == cfg
+    with pytest.raises(ValueError, match="curvature_degree"):
+        detection.DetectConfig.from_mapping({"curvature_degree": 1})
+
+
+def test_frequency_mask_excludes_one_resolution_element_around_each_frequency(kepler_like):
+    _, _, s = kepler_like
+    f0 = s.freq[len(s.freq) // 2]
+    keep = s.frequency_mask([f0])
+    assert not keep.all() and s.frequency_mask().all()
+    assert np.all(np.abs(s.freq[~keep] - f0) < 1.0 / s.span)
 
 
 @pytest.mark.realdata

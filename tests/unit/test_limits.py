@@ -5,10 +5,13 @@ import pandas as pd
 import pytest
 
 from phasemod import detection, orbit
-from phasemod.detection import limits
+from phasemod.config import defaults
 from phasemod.constants import MJUP_IN_MSUN
+from phasemod.detection import completeness, limits
+from phasemod.tables import read_table, write_table
 
 SEG = 10.0
+M1 = 1.8  # the paper's primary mass [Msun] (Fig limits)
 
 
 def star(seed, scale=1.0, span=1470.0):
@@ -43,22 +46,22 @@ def fresh_detections(d, porb, asini, rng, n):
 
 def test_brown_dwarf_limit_of_twenty_seconds_is_reached_at_300_days():
     # "0.07 Msun (75 MJup) ... detectable even in unfavourable cases [20 s] if P exceeds 300 d"
-    assert limits.mass_limit(300.0, 20.0) == pytest.approx(0.07, rel=0.05)
+    assert limits.mass_limit(300.0, 20.0, M1) == pytest.approx(0.07, rel=0.05)
     p = np.geomspace(300.0, 3000.0, 20)
-    assert np.all(limits.mass_limit(p, 20.0) <= 0.0705)
-    assert limits.mass_limit(250.0, 20.0) > 0.07
+    assert np.all(limits.mass_limit(p, 20.0, M1) <= 0.0705)
+    assert limits.mass_limit(250.0, 20.0, M1) > 0.07
 
 
 def test_m0_dwarfs_are_detectable_beyond_twenty_days_at_twenty_seconds():
     # "M0 stars, with masses around 0.6 Msun, are generally detectable at periods above 20 d"
-    assert limits.mass_limit(20.0, 20.0) < 0.6
-    assert limits.mass_limit(15.0, 20.0) > 0.6
+    assert limits.mass_limit(20.0, 20.0, M1) < 0.6
+    assert limits.mass_limit(15.0, 20.0, M1) > 0.6
 
 
 def test_jupiter_masses_at_the_data_length_for_one_to_five_second_limits():
     # "Jupiter-mass companions at orbital periods comparable to the data set length" (1 s),
     # "1470 d ... a practical limit of about 2-10 MJup, depending on the pulsation properties"
-    mj = limits.mass_limit(1470.0, np.array([1.0, 5.0])) / MJUP_IN_MSUN
+    mj = limits.mass_limit(1470.0, np.array([1.0, 5.0]), M1) / MJUP_IN_MSUN
     assert 0.8 < mj[0] < 2.0
     assert 2.0 < mj[1] < 10.0
 
@@ -69,7 +72,7 @@ def test_mass_limit_is_the_root_of_the_mass_function_cubic():
     fm = orbit.mass_function(p, a)
     roots = np.roots([1.0, -fm, -2 * fm * m1, -fm * m1**2])  # m2^3 = f (m1 + m2)^2
     assert m2 == pytest.approx(max(r.real for r in roots if abs(r.imag) < 1e-12), rel=1e-10)
-    assert limits.mass_limit(100.0, np.inf) == np.inf and np.isnan(limits.mass_limit(100.0, np.nan))
+    assert limits.mass_limit(100.0, np.inf, M1) == np.inf and np.isnan(limits.mass_limit(100.0, np.nan, M1))
 
 
 def test_noise_peaks_of_two_to_three_seconds_make_five_seconds_detectable():
@@ -148,12 +151,13 @@ def test_table_columns_units_and_masses(single):
     d, row, lim = single
     assert list(lim.columns) == list(limits.LIMIT_COLUMNS)
     assert len(lim) == 40 and lim["porb"].iloc[0] == 10.0 and lim["porb"].iloc[-1] == pytest.approx(3000.0)
-    assert (lim["m1"] == 1.8).all() and (lim["target"] == "s1").all()
+    # no m1 given: the survey setting (schema default 1.8 Msun)
+    assert defaults()["m1"] == M1 and (lim["m1"] == M1).all() and (lim["target"] == "s1").all()
     assert lim["td_noise"].iloc[0] == pytest.approx(np.median(d["tau_err"]))
     finite = np.isfinite(lim["asini_limit"])
     np.testing.assert_allclose(
         lim.loc[finite, "m2_limit"],
-        limits.mass_limit(lim.loc[finite, "porb"], lim.loc[finite, "asini_limit"], 1.8),
+        limits.mass_limit(lim.loc[finite, "porb"], lim.loc[finite, "asini_limit"], M1),
     )
     assert (
         lim["asini_limit"] <= np.minimum(lim["asini_limit_peak"], lim["asini_limit_curvature"]) * 1.0001
@@ -162,6 +166,16 @@ def test_table_columns_units_and_masses(single):
     assert (
         other.loc[finite, "m2_limit"] < lim.loc[finite, "m2_limit"]
     ).all()  # lighter primary, lighter companion
+
+
+def test_period_grid_defaults_are_the_limits_settings():
+    lim = defaults("limits")
+    np.testing.assert_array_equal(
+        limits.period_grid(), np.geomspace(lim["porb_min"], lim["porb_max"], lim["n_porb"])
+    )
+    np.testing.assert_array_equal(limits.period_grid(n=5), np.geomspace(lim["porb_min"], lim["porb_max"], 5))
+    with pytest.raises(ValueError, match="period_grid"):
+        limits.period_grid(100.0, 10.0)
 
 
 def test_unsuitable_target_gives_an_empty_table():
@@ -178,16 +192,13 @@ def test_completeness_contour_is_interpolated_in_log_space(single):
     p = lim["porb"].iloc[20]
     want = np.exp(np.interp(np.log(p), np.log([20, 2000]), np.log([2.0, 8.0])))
     assert at.loc[p, "asini_limit_c50"] == pytest.approx(want)
-    assert at.loc[p, "m2_limit_c50"] == pytest.approx(limits.mass_limit(p, want, 1.8))
+    assert at.loc[p, "m2_limit_c50"] == pytest.approx(limits.mass_limit(p, want, M1))
     assert np.isnan(at.loc[10.0, "asini_limit_c50"]) and np.isnan(at["asini_limit_c50"].iloc[-1])
 
 
 def test_tables_round_trip_through_parquet_with_units(single, tmp_path):
     import duckdb
     import pyarrow.parquet as pq
-
-    from phasemod.detection import completeness
-    from phasemod.tables import read_table, write_table
 
     d, row, lim = single
     cells, _ = completeness.inject_and_recover(d, detection=row, target="s1", config={"n_per_cell": 2})

@@ -1,0 +1,289 @@
+"""Classification of one target from its time delays (paper Sect 3.1).
+
+:func:`classify` runs the search of :mod:`phasemod.detection.search` on the
+weighted-mean delays and decides the target's status:
+
+* ``binary``: the highest peak passes ``snr_threshold`` and is common to all
+  modes (:func:`phasemod.detection.consistency.mode_consistency`), with at
+  least ``min_cycles_binary`` cycles in the data;
+* ``long_period_candidate``: such a peak at a longer period, or significant
+  curvature (F test) common to all modes;
+* ``not_detected``: neither, or a significant peak that stays inconsistent
+  after ``max_peaks`` prewhitenings;
+* ``unsuitable``: too few segments for the search.
+
+Spurious peaks
+--------------
+An inconsistent peak (``p < consistency_alpha``) is a beat of unresolved
+modes (paper Sect 3.1.2): a sinusoid at its frequency joins the null model,
+which prewhitens it with its side lobes (the paper's preferred treatment),
+and the next highest peak is examined, up to ``max_peaks`` times.  The
+prewhitened frequencies are in the row (``spurious_frequencies``, read back
+with :func:`spurious_list`), so that the limits and the completeness search
+the same curve.
+
+Default threshold
+-----------------
+``snr_threshold = 4.0`` against the mean noise (the classical S/N 4 of
+Breger et al. 1993, here in the same amplitude units) with
+``curvature_alpha = 1e-3``.  Measured on 20,000 simulated single stars per
+sampling (:func:`phasemod.detection.calibration.simulated_sampling`: 3 per
+cent of segments missing, per-segment errors log-normal with 30 per cent
+scatter), the fraction flagged (any status but ``not_detected``) is 0.27 per
+cent for 144 ten-day segments over 1470 d (0.17 binary, 0.09 long-period),
+0.37 per cent for 69 segments over 700 d and 0.43 per cent for 284 five-day
+segments; the 99th percentile of the highest-peak S/N is 3.7-3.8 (analytic
+3.72-3.78).  With a beat in one of ten modes that gives S/N ~10-40 in the
+weighted mean (flagged 85-98 per cent of the time without the mode check),
+0-0.5 per cent are flagged.  Circular orbits (P = 30-1000 d) are found half
+of the time at a1 sin i / c = 4.2 x noise and 97 per cent at 6 x noise
+(e = 0.5: 4.9 and 85 per cent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from phasemod.detection.config import DetectConfig
+from phasemod.detection.consistency import mode_consistency
+from phasemod.detection.search import (
+    DelaySearch,
+    legendre_basis,
+    mean_delays,
+    mode_curves,
+    segment_length_of,
+    sinusoid_basis,
+)
+from phasemod.detection.significance import permutation_fap
+from phasemod.seeding import target_rng
+
+__all__ = ["STATUSES", "DETECTION_COLUMNS", "classify", "spurious_list"]
+
+#: The statuses :func:`classify` returns.
+STATUSES = ("binary", "long_period_candidate", "not_detected", "unsuitable")
+
+#: Column metadata {column: (unit, description)} of the rows :func:`classify`
+#: returns (merge into targets.parquet; ``snr`` also goes to candidates.parquet).
+DETECTION_COLUMNS = {
+    "target": ("", "target id"),
+    "status": ("", "binary | long_period_candidate | not_detected | unsuitable"),
+    "reason": ("", "why the detection step gave this status"),
+    "snr": ("", "S/N of the highest non-spurious time-delay peak (amplitude / mean-equivalent noise)"),
+    "fap": ("", "false-alarm probability of that peak (permutation if computed, else analytic)"),
+    "fap_analytic": (
+        "",
+        "white-noise false-alarm probability of the peak (Baluev 2008 bound, noise-estimate error included)",
+    ),
+    "peak_frequency": ("c/d", "frequency of the highest non-spurious peak in the time-delay spectrum"),
+    "peak_period": ("d", "1 / peak_frequency"),
+    "peak_amplitude": ("s", "amplitude of that peak"),
+    "noise": ("s", "noise level of the time-delay spectrum (median x 1.0645, peak and harmonics masked)"),
+    "snr_threshold": ("", "S/N threshold of a detection"),
+    "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
+    "td_scatter": ("s", "rms of the line-subtracted weighted-mean time delays"),
+    "n_segments": ("", "segments in the weighted-mean time-delay curve"),
+    "span": ("d", "time span of the time-delay curve"),
+    "segment_days": ("d", "segment length Delta t"),
+    "fmin": ("c/d", "lowest searched orbital frequency"),
+    "fmax": ("c/d", "highest searched orbital frequency"),
+    "bandwidth": ("", "resolution elements searched, W = (fmax - fmin) T_eff (analytic FAP)"),
+    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (white noise)"),
+    "delta_bic": ("", "BIC(line) - BIC(polynomial); > 0 favours curvature"),
+    "consistency_p": (
+        "",
+        "chi^2 probability that the detected signal is common to all modes (1 if not tested)",
+    ),
+    "n_spurious": (
+        "",
+        "peaks rejected as not common to all modes (beats of unresolved modes) and prewhitened",
+    ),
+    "spurious_frequencies": ("c/d", "';'-separated frequencies of the rejected (prewhitened) peaks"),
+}
+
+
+def spurious_list(row) -> list:
+    """The prewhitened spurious frequencies [c/d] of a :func:`classify` row, as a list."""
+    text = row.get("spurious_frequencies", "") if hasattr(row, "get") else ""
+    return [float(x) for x in str(text or "").split(";") if x.strip() and x.strip().lower() != "nan"]
+
+
+def _row_template(target, cfg) -> dict:
+    """An ``unsuitable`` row with every column of :data:`DETECTION_COLUMNS`, to be filled in."""
+    row = {k: np.nan for k in DETECTION_COLUMNS}
+    row.update(
+        target=str(target),
+        status="unsuitable",
+        reason="",
+        snr_threshold=cfg.snr_threshold,
+        n_spurious=0,
+        spurious_frequencies="",
+        consistency_p=1.0,
+        n_segments=0,
+    )
+    return row
+
+
+def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0, segment_length=None) -> dict:
+    """Classify one target from its time delays.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        A :func:`phasemod.timedelays.timedelay.measure_time_delays` table (per-mode rows
+        and ``mode == "mean"`` rows), or the mean curve alone (columns
+        ``time`` [d], ``tau`` [s], ``tau_err`` [s]).  Per-mode rows enable
+        the spurious-peak check.
+    config : DetectConfig or dict, optional
+    target : str
+        Target id (in the row, and for the permutation generator).
+    seed : int
+        Config seed (permutation FAP only, via :func:`phasemod.seeding.target_rng`).
+    segment_length : float, optional
+        Delta t [d]; read from the table if not given.
+
+    Returns
+    -------
+    dict
+        One row with the keys of :data:`DETECTION_COLUMNS`: ``status`` is
+        ``binary`` (a significant peak common to all modes, at least
+        ``min_cycles_binary`` cycles in the data), ``long_period_candidate``
+        (significant curvature common to all modes, or a significant peak at
+        a longer period), ``not_detected``, or ``unsuitable`` (too few
+        segments); ``reason`` says why in words.
+    """
+    cfg = DetectConfig.from_any(config)
+    row = _row_template(target, cfg)
+    t, y, e = mean_delays(delays)
+    row["n_segments"] = int(t.size)
+    if t.size < cfg.min_segments:
+        row["reason"] = f"only {t.size} usable time-delay segments (need {cfg.min_segments})"
+        return row
+    seg = float(segment_length) if segment_length is not None else segment_length_of(delays)
+    try:
+        search = DelaySearch(t, e, seg, cfg)
+    except ValueError as exc:
+        row["reason"] = str(exc)
+        return row
+    row.update(
+        span=search.span,
+        segment_days=seg,
+        fmin=search.fmin,
+        fmax=search.fmax,
+        bandwidth=search.bandwidth,
+        td_noise=float(np.median(e)),
+        td_scatter=float(np.sqrt(np.mean(search.residuals(y)[:, 0] ** 2))),
+    )
+    modes = mode_curves(delays)
+    mid, span = search.t_mid, search.span
+
+    spurious = []  # refined frequencies [c/d] of peaks not common to all modes
+    leftover = False  # a significant but inconsistent peak remains after max_peaks prewhitenings
+    while True:
+        peak = {k: float(v[0]) for k, v in search.peak_statistics(y).items() if k != "amp"}
+        if peak["snr"] < cfg.snr_threshold or len(modes) < 2:
+            break
+        f0 = search.refine_peak(y, peak["peak_frequency"])
+        check = mode_consistency(
+            modes,
+            sinusoid_basis(f0, mid),
+            mid,
+            span,
+            cfg.weighted,
+            cfg.consistency_tolerance,
+            cfg.consistency_antiphase,
+        )
+        row["consistency_p"] = check["p"]
+        if check["p"] >= cfg.consistency_alpha:
+            peak["peak_frequency"] = f0
+            break
+        if len(spurious) >= cfg.max_peaks:
+            leftover = True
+            break
+        # Not an orbit: fit it out of the curve (with its side lobes) and look again.
+        try:
+            search = DelaySearch(t, e, seg, cfg, prewhiten=spurious + [f0])
+        except ValueError:
+            leftover = True
+            break
+        spurious.append(f0)
+        row["consistency_p"] = 1.0
+    row.update(
+        snr=peak["snr"],
+        fap_analytic=peak["fap_analytic"],
+        fap=peak["fap_analytic"],
+        peak_frequency=peak["peak_frequency"],
+        peak_period=1.0 / peak["peak_frequency"],
+        peak_amplitude=peak["peak_amplitude"],
+        noise=peak["noise"],
+        n_spurious=len(spurious),
+        spurious_frequencies=";".join(f"{f:.6f}" for f in spurious),
+    )
+    if cfg.n_permutations > 0:
+        rng = target_rng(seed, target, "detect-permutation")
+        row["fap"] = permutation_fap(search, y, peak["snr"], cfg.n_permutations, rng)
+    curv = {k: float(v[0]) for k, v in search.curvature_statistics(y).items()}
+    row["curvature_fap"] = curv["curvature_fap"]
+    row["delta_bic"] = curv["delta_bic"]
+    masked = f"; {len(spurious)} peak(s) not common to all modes prewhitened" if spurious else ""
+    period = 1.0 / peak["peak_frequency"]
+
+    if leftover:
+        row["status"] = "not_detected"
+        row["reason"] = (
+            f"highest time-delay peak (P = {period:.4g} d, S/N {peak['snr']:.1f}) is not common to all modes "
+            f"(consistency p = {row['consistency_p']:.2g}){masked}"
+        )
+        return row
+
+    if peak["snr"] >= cfg.snr_threshold:
+        if peak["peak_frequency"] >= cfg.min_cycles_binary / search.span:
+            row["status"] = "binary"
+            row["reason"] = (
+                f"time-delay peak at P = {period:.4g} d with S/N {peak['snr']:.1f} "
+                f">= {cfg.snr_threshold:g}{masked}"
+            )
+        else:
+            row["status"] = "long_period_candidate"
+            row["reason"] = (
+                f"time-delay peak with S/N {peak['snr']:.1f} at P = {period:.4g} d, fewer than "
+                f"{cfg.min_cycles_binary:g} cycles in {search.span:.0f} d{masked}"
+            )
+        return row
+
+    if curv["curvature_fap"] < cfg.curvature_alpha:
+        deg = cfg.curvature_degree
+        check = {"p": 1.0}
+        if len(modes) >= 2:
+            check = mode_consistency(
+                modes,
+                lambda tt: legendre_basis((tt - mid) / (0.5 * span), deg)[:, 2:],
+                mid,
+                span,
+                cfg.weighted,
+                cfg.consistency_tolerance,
+                cfg.consistency_antiphase,
+            )
+        if check["p"] >= cfg.consistency_alpha:
+            row["consistency_p"] = check["p"]
+            row["status"] = "long_period_candidate"
+            row["reason"] = (
+                f"curvature beyond a straight line (degree-{deg} polynomial, "
+                f"F-test p = {curv['curvature_fap']:.2g}, "
+                f"delta BIC = {curv['delta_bic']:.1f}); highest peak S/N {peak['snr']:.1f}{masked}"
+            )
+            return row
+        row["status"] = "not_detected"
+        row["reason"] = (
+            f"curvature (p = {curv['curvature_fap']:.2g}) not common to all modes "
+            f"(consistency p = {check['p']:.2g}); "
+            f"highest peak S/N {peak['snr']:.1f} < {cfg.snr_threshold:g}{masked}"
+        )
+        return row
+
+    row["status"] = "not_detected"
+    row["reason"] = (
+        f"highest time-delay peak S/N {peak['snr']:.1f} < {cfg.snr_threshold:g}, "
+        f"no significant curvature{masked}"
+    )
+    return row

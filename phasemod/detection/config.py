@@ -1,0 +1,122 @@
+"""Settings of the detection step: the survey config's ``detect`` section as a typed object.
+
+Every default comes from the config schema (``phasemod/config_schema.yaml``,
+read by :func:`phasemod.config.defaults`), so that a library call without a
+config and a survey without a ``detect`` section detect alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+from phasemod.config import defaults
+
+__all__ = ["DetectConfig"]
+
+#: The schema's ``detect`` section: the one place where these defaults are written.
+_SCHEMA = defaults("detect")
+
+
+def _default(name: str):
+    return field(default=_SCHEMA[name])
+
+
+@dataclass(frozen=True)
+class DetectConfig:
+    """Settings of the detection step (the config's ``detect`` section).
+
+    The defaults are those of the config schema (``docs/config.md``).
+
+    Attributes
+    ----------
+    snr_threshold : float
+        Minimum S/N (peak amplitude / mean-equivalent noise) of a detection.
+    fmin_cycles : float
+        Lowest searched frequency, in cycles per data span (fmin = fmin_cycles / T).
+    fmax : float or None
+        Highest searched frequency [c/d]; None gives 1/(2 Delta t) - 1/T.
+    oversample : float
+        Frequency grid points per resolution element 1/T.
+    weighted : bool
+        Weight the spectrum and fits by 1/tau_err^2 (else equal weights).
+    mask_harmonics : int
+        Harmonics of the peak masked (+-1/T each) from the noise estimate.
+    min_cycles_binary : float
+        A significant peak at a period longer than T / min_cycles_binary is
+        reported as ``long_period_candidate``: too few cycles to fix a period.
+    curvature_degree : int
+        Degree of the polynomial tested against a straight line (>= 2).
+    curvature_alpha : float
+        False-alarm probability of the curvature (F) test.
+    consistency_alpha : float
+        A peak (or curvature) whose per-mode coefficients disagree at
+        p < consistency_alpha is spurious (not common to all modes).
+    consistency_tolerance : float
+        Relative disagreement between the modes' signals tolerated on top
+        of their errors (see :func:`phasemod.detection.consistency.mode_consistency`).
+    consistency_antiphase : bool
+        Accept modes that show the signal in antiphase (PB2 binaries).
+    max_peaks : int
+        At most this many spurious peaks are prewhitened; a significant,
+        inconsistent peak left after that makes the target ``not_detected``.
+    n_permutations : int
+        Permutations for the permutation FAP (0: analytic FAP only).
+    min_segments : int
+        Fewer usable segments make the target ``unsuitable``.
+    """
+
+    snr_threshold: float = _default("snr_threshold")
+    fmin_cycles: float = _default("fmin_cycles")
+    fmax: float | None = _default("fmax")
+    oversample: float = _default("oversample")
+    weighted: bool = _default("weighted")
+    mask_harmonics: int = _default("mask_harmonics")
+    min_cycles_binary: float = _default("min_cycles_binary")
+    curvature_degree: int = _default("curvature_degree")
+    curvature_alpha: float = _default("curvature_alpha")
+    consistency_alpha: float = _default("consistency_alpha")
+    consistency_tolerance: float = _default("consistency_tolerance")
+    consistency_antiphase: bool = _default("consistency_antiphase")
+    max_peaks: int = _default("max_peaks")
+    n_permutations: int = _default("n_permutations")
+    min_segments: int = _default("min_segments")
+
+    @classmethod
+    def from_mapping(cls, mapping=None, **overrides) -> DetectConfig:
+        """Build from a config dict (e.g. ``config["detect"]``); unknown keys are an error."""
+        values = dict(mapping or {})
+        values.update(overrides)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"detect config: unknown key(s) {unknown}; known: {sorted(known)}")
+        cfg = cls(**values)
+        cfg.validate()
+        return cfg
+
+    @classmethod
+    def from_any(cls, config=None) -> DetectConfig:
+        """A DetectConfig from None (the defaults), a DetectConfig (itself) or a mapping."""
+        if config is None:
+            return cls()
+        if isinstance(config, cls):
+            return config
+        return cls.from_mapping(config)
+
+    def validate(self) -> None:
+        """Raise ValueError on settings that cannot work."""
+        if not self.snr_threshold > 0:
+            raise ValueError(f"detect config: snr_threshold must be positive, got {self.snr_threshold}")
+        if not self.oversample >= 1:
+            raise ValueError(f"detect config: oversample must be >= 1, got {self.oversample}")
+        if self.curvature_degree < 2:
+            raise ValueError(f"detect config: curvature_degree must be >= 2, got {self.curvature_degree}")
+        for name in ("curvature_alpha", "consistency_alpha"):
+            if not 0 < getattr(self, name) < 1:
+                raise ValueError(f"detect config: {name} must be in (0, 1), got {getattr(self, name)}")
+        if self.max_peaks < 1 or self.min_segments < 5 or self.mask_harmonics < 1:
+            raise ValueError("detect config: need max_peaks >= 1, mask_harmonics >= 1 and min_segments >= 5")
+
+    def as_dict(self) -> dict:
+        """The settings as a plain dict (the ``detect`` section)."""
+        return asdict(self)
