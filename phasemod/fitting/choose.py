@@ -21,7 +21,8 @@ import numpy as np
 import pandas as pd
 
 from phasemod.fitting import pb2
-from phasemod.fitting.fit import FitResult, fit_joint, fit_orbit
+from phasemod.fitting.engine import fit_joint, fit_orbit
+from phasemod.fitting.result import FitResult
 
 __all__ = ["FIT_SETTINGS", "FitChoice", "pb2_wanted", "fit_target"]
 
@@ -98,23 +99,21 @@ def fit_target(delays: pd.DataFrame, fit: dict, *, seed: int, target: str, m1: f
     """
     want = pb2_wanted(fit["pb2"], pulsators)
     sig = float(fit["pb2_min_significance"])
+    # every run setting reaches every kind of fit
     run = {k: v for k, v in fit.items() if k not in FIT_SETTINGS}
-    common = dict(seed=int(seed), target=target, m1=float(m1))
-    joint = {k: v for k, v in run.items() if k not in ("max_period_factor", "n_bins")}
+    run.update(seed=int(seed), target=target, m1=float(m1))
     assignment = _mode_split(delays, want, sig, target)
+    note = ""
     if assignment is not None:
         try:
             result, assignment = pb2.fit_pb2(delays, rv1=rv1, rv2=rv2, min_significance=sig,
-                                             rv_jitter=bool(fit["rv_jitter"]), **common, **joint)
+                                             rv_jitter=bool(fit["rv_jitter"]), **run)
             return FitChoice(result, assignment)
         except Exception as exc:  # noqa: BLE001 - an automatic PB2 guess must not cost the orbit
             if want:
                 raise
             note = f"automatic PB2 split not fitted ({type(exc).__name__}: {exc}); one star fitted"
             log.warning("%s: %s", target, note)
-    else:
-        note = ""
     if rv1 is not None or rv2 is not None:
-        return FitChoice(fit_joint(delays, rv1=rv1, rv2=rv2, rv_jitter=bool(fit["rv_jitter"]), **common, **joint),
-                         note=note)
-    return FitChoice(fit_orbit(delays, **common, **run), note=note)
+        return FitChoice(fit_joint(delays, rv1=rv1, rv2=rv2, rv_jitter=bool(fit["rv_jitter"]), **run), note=note)
+    return FitChoice(fit_orbit(delays, **run), note=note)

@@ -39,6 +39,7 @@ __all__ = [
     "vectorize",
     "metropolis_hastings",
     "sample",
+    "regularise",
     "split_rhat",
     "ess_bulk",
     "ess_tail",
@@ -227,7 +228,7 @@ def _pooled_covariance(chains):
     return np.atleast_2d(np.cov(flat, rowvar=False))
 
 
-def _regularise(cov, floor):
+def regularise(cov, floor):
     """A well-conditioned covariance: symmetric, standard deviations >= floor,
     correlations shrunk by 2 per cent towards zero."""
     cov = 0.5 * (cov + cov.T)
@@ -326,7 +327,7 @@ def sample(
 
     # ---- burn-in: pilot blocks that adapt the proposal ------------------
     # proposal = scale^2 * base, base = (2.38^2 / d) * (estimated posterior covariance)
-    base = _regularise(2.38**2 / ndim * cov0, floor)
+    base = regularise(2.38**2 / ndim * cov0, floor)
     scale = 1.0
     block = max(int(n_burn) // max(int(n_pilot), 1), 50)
     pilot_acc, restarts, n_burned, history = [], 0, 0, []
@@ -366,7 +367,7 @@ def sample(
             recent = np.concatenate(history[len(history) // 2 :], axis=1)
             emp = _pooled_covariance(recent[~stuck] if len(history) > 1 else recent[~stuck, block // 2 :])
             if np.all(np.isfinite(emp)) and np.all(np.diag(emp) > 0):
-                base = _regularise(2.38**2 / ndim * emp, floor)
+                base = regularise(2.38**2 / ndim * emp, floor)
         scale *= _scale_factor(rate, target_accept, ndim)
     prod_cov = scale**2 * base
 

@@ -23,7 +23,7 @@ From the per-mode delay table (:mod:`phasemod.timedelays.timedelay`: rows ``mode
 
 The ratio of the groups' weighted mean ``|beta|`` estimates
 ``a2 / a1 = 1 / q``; :func:`group_delays` then gives the weighted mean
-delays of each star, ready for :func:`phasemod.fitting.fit.fit_joint`
+delays of each star, ready for :func:`phasemod.fitting.engine.fit_joint`
 (``delays`` = star 1, ``delays2`` = star 2).
 """
 
@@ -31,6 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
+from phasemod.fitting.engine import fit_joint
+from phasemod.fitting.likelihood import DelayData, RVData
+from phasemod.fitting.problem import JointProblem
+from phasemod.fitting.result import JointFitResult
+from phasemod.fitting.start import joint_candidate_starts, joint_least_squares, period_search
 
 __all__ = ["assign_modes", "group_delays", "PB2Error"]
 
@@ -74,7 +80,7 @@ def assign_modes(delays: pd.DataFrame, porb=None, modes=None, amplitudes=None, m
         Per-mode delay table: ``mode``, ``time`` [d], ``tau``, ``tau_err`` [s].
     porb : float, optional
         Orbital period [d]; default the highest peak of the amplitude spectrum
-        of the primary mode's delays (:func:`phasemod.fitting.fit.period_search`; the
+        of the primary mode's delays (:func:`phasemod.fitting.start.period_search`; the
         mean delay of a PB2 can cancel, so a mode of one star is used).
     modes : list of str, optional
         Modes to consider (default every row's mode except "mean").
@@ -101,9 +107,6 @@ def assign_modes(delays: pd.DataFrame, porb=None, modes=None, amplitudes=None, m
         estimate = weighted mean |beta| of star 2 over star 1), ``q``
         (= 1 / ratio), ``primary_mode``.
     """
-    from phasemod.fitting import fit
-    from phasemod.fitting.likelihood import DelayData
-
     if "mode" not in delays.columns:
         raise PB2Error(f"{name}: the delay table has no 'mode' column (per-mode delays are needed)")
     delays = delays.assign(mode=delays["mode"].astype(str))
@@ -132,7 +135,7 @@ def assign_modes(delays: pd.DataFrame, porb=None, modes=None, amplitudes=None, m
         data = DelayData(r["time"], r["tau"], r["tau_err"], 0.0, t_ref)
         span = data.span
         seg = float(np.median(np.diff(data.time)))
-        peaks = fit.period_search(data, 2.5 * seg, span / 2.0, n_peaks=1)
+        peaks = period_search(data, 2.5 * seg, span / 2.0, n_peaks=1)
         porb = peaks[0]["porb"]
     coefs, infos = [], []
     for m in modes:
@@ -218,28 +221,25 @@ def group_delays(delays: pd.DataFrame, assignment: pd.DataFrame, star: int) -> p
 
 def _pairing_chi2(d1, d2, rv1, rv2, porb_range):
     """Least-squares chi^2 of the joint PB2 problem (no MCMC): used to pair delay groups with RV files."""
-    from phasemod.fitting import fit
-    from phasemod.fitting.likelihood import DelayData, RVData
-
     dd1, dd2 = DelayData.from_table(d1), DelayData.from_table(d2)
     rv = RVData.from_tables(rv1, rv2)
     w = 1.0 / dd1.tau_err**2
     t_inner = float(np.sum(w * dd1.time) / np.sum(w))
     pmin, pmax = porb_range
     bounds = (pmin, pmax, 1e5, 0.99, 1e4, 1e3)
-    prob = fit._JointProblem(dd1, dd2, rv, t_inner, bounds, False, False, True)
+    prob = JointProblem(dd1, dd2, rv, t_inner, bounds, False, False, True)
     best = np.inf
-    for cand in fit._joint_candidate_starts(prob, None, rv, t_inner, pmin, pmax, 1e5, 1e4):
+    for cand in joint_candidate_starts(prob, None, rv, t_inner, pmin, pmax, 1e5, 1e4):
         cand.setdefault("asini2", cand["asini"])
         try:
-            best = min(best, fit._joint_start(prob, cand, None)[1])
+            best = min(best, joint_least_squares(prob, cand)[1])
         except (ValueError, np.linalg.LinAlgError):
             continue
     return best
 
 
 def fit_pb2(delays: pd.DataFrame, rv1=None, rv2=None, amplitudes=None, porb=None, min_significance=4.0,
-            primary_mode=None, porb_range=None, **fit_options):
+            primary_mode=None, porb_range=None, **fit_options) -> tuple[JointFitResult, pd.DataFrame]:
     """Assign the modes to the two stars and fit both stars' delays (and RVs) together.
 
     Parameters
@@ -258,18 +258,16 @@ def fit_pb2(delays: pd.DataFrame, rv1=None, rv2=None, amplitudes=None, porb=None
     porb_range : (float, float), optional
         Allowed periods [d]; default 0.8 to 1.25 times the assignment's period.
     **fit_options
-        Passed to :func:`phasemod.fitting.fit.fit_joint`.
+        Passed to :func:`phasemod.fitting.engine.fit_joint`.
 
     Returns
     -------
-    result : phasemod.fitting.fit.JointFitResult
+    result : JointFitResult
         ``pulsators = 2``; ``summary`` has asini2, q = a1 / a2, both mass functions.
     assignment : pandas.DataFrame
         :func:`assign_modes` output, ``star`` relabelled to the RV pairing;
         ``attrs["swapped"]`` tells whether the groups were swapped.
     """
-    from phasemod.fitting import fit
-
     assignment = assign_modes(delays, porb=porb, amplitudes=amplitudes, min_significance=min_significance,
                               primary_mode=primary_mode)
     if not ((assignment["star"] == 1).any() and (assignment["star"] == 2).any()):
@@ -291,6 +289,6 @@ def fit_pb2(delays: pd.DataFrame, rv1=None, rv2=None, amplitudes=None, porb=None
         d1, d2 = d2, d1
         assignment = assignment.assign(star=assignment["star"].map({0: 0, 1: 2, 2: 1}))
     assignment.attrs["swapped"] = bool(swapped)
-    result = fit.fit_joint(d1, delays2=d2, rv1=rv1, rv2=rv2, porb_range=porb_range, **fit_options)
+    result = fit_joint(d1, delays2=d2, rv1=rv1, rv2=rv2, porb_range=porb_range, **fit_options)
     result.settings["assignment"] = assignment[["mode", "star", "beta", "significance"]].to_dict("records")
     return result, assignment

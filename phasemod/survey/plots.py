@@ -20,6 +20,8 @@ from matplotlib.figure import Figure
 
 from phasemod.detection.completeness import completeness_contour
 from phasemod.constants import MJUP_IN_MSUN
+from phasemod.fitting.likelihood import linear_parameters, segment_mean_delay
+from phasemod.fitting.result import predicted_rv
 
 __all__ = ["BROWN_DWARF_MJUP", "plot_detection_limit", "plot_completeness", "plot_survey_limits", "plot_orbit_rv"]
 
@@ -233,8 +235,6 @@ def _best_orbit(result):
 
 def _delay_offsets(data, orbit_pars, asini, varpi):
     """Weighted tau0 + gradient line of delays about the orbit model [s] (the fit's linear part)."""
-    from phasemod.fitting.likelihood import linear_parameters
-
     lin, _ = linear_parameters(data, orbit_pars["porb"], asini, orbit_pars["e"], varpi, orbit_pars["t_p"])
     return lin[0] + lin[1] * (data.time - data.t_ref)
 
@@ -250,7 +250,7 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
 
     Parameters
     ----------
-    result : phasemod.fitting.fit.FitResult or JointFitResult
+    result : phasemod.fitting.FitResult or JointFitResult
     path : str or pathlib.Path
         Output file.
     title : str, optional
@@ -267,9 +267,6 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
         ``delay_model1``/``delay_model2``, ``rv1``/``rv2`` (points),
         ``rv_model1``/``rv_model2``, ``rv_band1``/``rv_band2``.
     """
-    from phasemod.fitting.fit import predicted_rv
-    from phasemod.fitting.likelihood import segment_mean_delay
-
     o = _best_orbit(result)
     porb, tp = o["porb"], o["t_p"]
     two = np.isfinite(o["asini2"])
