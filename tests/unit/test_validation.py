@@ -95,10 +95,10 @@ def test_binned_completeness_counts():
     assert (comp["err_lo"] <= comp["fraction"]).all() and (comp["fraction"] <= comp["err_hi"]).all()
 
 
-def test_false_alarm_rate_ignores_failed_singles():
+def test_single_star_false_alarms_ignore_failed_singles():
     s = _scored()
     extra = s.iloc[[1]].assign(target="hare_0099", status="failed", detected=False)
-    far = validation.false_alarm_rate(pd.concat([s, extra], ignore_index=True))
+    far = validation.single_star_false_alarms(pd.concat([s, extra], ignore_index=True))
     assert far["n_single"] == 3 and far["n_tested"] == 2 and far["n_false"] == 1
     assert far["rate"] == pytest.approx(0.5)
     assert far["false_targets"] == ["hare_0002"]
