@@ -1,10 +1,10 @@
 """Workflow wrapper: compare the catalogues with the simulated targets' truth (phasemod.validation.scoring)."""
 
-from phasemod.validation import scoring
+from phasemod.provenance import provenance
 from phasemod.survey.batch import setup_logging
 from phasemod.survey.targets import read_targets
-from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table
+from phasemod.validation import scoring
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
