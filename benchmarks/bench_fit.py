@@ -42,13 +42,19 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from phasemod.config import defaults  # noqa: E402
 from phasemod import fitting, orbit
 from phasemod.fitting import likelihood, mcmc  # noqa: E402
+from phasemod.fitting.engine import dispersed_starts  # noqa: E402
+from phasemod.fitting.start import start_covariance  # noqa: E402
 from phasemod.fitting.likelihood import DelayData  # noqa: E402
 from phasemod.validation.scoring import pull  # noqa: E402
 from phasemod.seeding import target_rng  # noqa: E402
 from phasemod.simulate.delays import T0, delay_curve  # noqa: E402
-from phasemod.timedelays.hound import star_time_delays
+from phasemod.timedelays.hound import star_time_delays  # noqa: E402
+
+#: the survey's primary mass [Msun] (config schema default)
+M1 = defaults()["m1"]
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -78,11 +84,11 @@ def compare_samplers(data: DelayData, seed: int = 0, porb_range=(20.0, 6000.0)) 
 
     res = {}
     # same log-probability for both samplers: the fit's marginalised 5-parameter posterior
-    prob = fitting.fit._Problem(data, porb_range[0], porb_range[1], 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
+    prob = fitting.OrbitProblem(data, porb_range[0], porb_range[1], 20 * np.ptp(data.tau), 0.99, 100.0, False, True, True, None)
     best, _, _ = fitting.initial_orbit(data, prob)
     q = best["q"]
     centre = np.array([np.log(q[0]), np.log(q[1]), q[2], q[3], q[4]])
-    cov = fitting.fit._start_covariance(best, prob)
+    cov = start_covariance(best, prob)
 
     def logp(x):
         return prob.log_prob(x)[0]
@@ -91,7 +97,7 @@ def compare_samplers(data: DelayData, seed: int = 0, porb_range=(20.0, 6000.0)) 
 
     # Metropolis-Hastings (phasemod.fitting.mcmc): burn-in + production, timed separately
     rng = target_rng(seed, "speed", "mh")
-    x0 = fitting.fit._dispersed_starts(centre, cov, prob, 4, rng)
+    x0 = dispersed_starts(centre, cov, prob.log_prob, 4, rng)
     t = time.perf_counter()
     mh = mcmc.sample(logp, x0, cov, rng, n_steps=10000, n_burn=2000, max_steps=10000)
     mh_total = time.perf_counter() - t
@@ -155,13 +161,13 @@ def bench_speed(out: Path, n_fits=5):
                                         segment_length=10.0), 0.5)
 
     # one fit, to get the problem, start and a converged MH run
-    first = fitting.fit_orbit(table, seed=0, target="speed")  # includes numba compilation on a cold cache
+    first = fitting.fit_orbit(table, seed=0, target="speed", m1=M1)  # includes numba compilation on a cold cache
     times = []
     for k in range(n_fits):
         tab, _ = delay_curve(200.0 * (1 + 0.3 * k), 150.0, 0.2 + 0.1 * k, 1.0 + k, 0.1 * k, sigma=8.0,
                              seed=10 + k)
         t = time.perf_counter()
-        r = fitting.fit_orbit(tab, seed=k, target=f"speed-{k}")
+        r = fitting.fit_orbit(tab, seed=k, target=f"speed-{k}", m1=M1)
         times.append((time.perf_counter() - t, r.converged, int(r.sampler.chains.shape[1])))
     res["seconds_per_fit"] = [round(t, 3) for t, _, _ in times]
     res["seconds_per_fit_median"] = float(np.median([t for t, _, _ in times]))
@@ -186,7 +192,7 @@ def bench_fig7(out: Path):
             table, _ = delay_curve(porb, asini, e, varpi, 0.3, dt=dt, sigma=sigma,
                                    seed=int(100 * e + 10 * inv_eta), name="fig7")
             for label, length in (("corrected", None), ("uncorrected", 0.0)):
-                r = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}-{inv_eta}", segment_length=length)
+                r = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}-{inv_eta}", segment_length=length, m1=M1)
                 s = r.summary
                 row = {"e_true": e, "inv_eta": inv_eta, "dt": dt, "n": r.data.n, "model": label,
                        "converged": r.converged, "seconds": r.seconds}
@@ -259,7 +265,7 @@ def bench_long(out: Path, n_seeds=8):
     for seed in range(-1, n_seeds):
         table, line = delay_curve(**truth, sigma=10.0, seed=max(seed, 0), name="long", t_ref=T0,
                                   noise=seed >= 0, remove_line=True)
-        r = fitting.fit_orbit(table, seed=max(seed, 0), target="long")
+        r = fitting.fit_orbit(table, seed=max(seed, 0), target="long", m1=M1)
         s = r.summary
         row = {"seed": "asimov" if seed < 0 else seed, "converged": r.converged, "seconds": r.seconds,
                "p_longer_than_data": r.flags["p_longer_than_data"],
@@ -297,7 +303,7 @@ def bench_pulls(out: Path, n_orbits=60):
                  "asini": rng.uniform(60, 200), "e": rng.uniform(0.15, 0.7),
                  "varpi": rng.uniform(0, 2 * np.pi), "phi_p": rng.uniform(0, 1)}
         table, _ = delay_curve(**truth, sigma=10.0, seed=k, name="bench-pulls")
-        r = fitting.fit_orbit(table, seed=k, target=f"bench-pull-{k}")
+        r = fitting.fit_orbit(table, seed=k, target=f"bench-pull-{k}", m1=M1)
         row = {"k": k, **truth, "converged": r.converged, "seconds": r.seconds}
         for name in ("porb", "asini", "e", "varpi", "phi_p"):
             period = {"varpi": 2 * np.pi, "phi_p": 1.0}.get(name)
@@ -344,7 +350,7 @@ def bench_kic(out: Path):
     published = {"porb": (272.43, 0.30), "asini": (184.6, 2.5), "e": (0.467, 0.021), "varpi": (2.199, 0.043)}
     summary = {}
     for jitter in (False, True):
-        r = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=jitter)
+        r = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=jitter, m1=M1)
         s = r.summary
         entry = {"converged": r.converged, "seconds": r.seconds, "chi2_red_formal": r.fit_stats["chi2_red"],
                  "jitter_s": s["jitter"] if jitter else 0.0}

@@ -26,9 +26,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from phasemod.config import defaults
 from phasemod import fitting
 from phasemod.simulate import simulate_star
 from phasemod.timedelays.hound import star_time_delays
+
+#: the survey's primary mass [Msun] (config schema default)
+M1 = defaults()["m1"]
 
 REPO = Path(__file__).resolve().parents[1]
 ORBIT = dict(porb=20.0, asini=30.0, e=0.2, varpi=1.0, phi_p=0.3, noise_mmag=0.2, spectrum="typical", l_max=1)
@@ -40,7 +44,7 @@ def time_star(quarters: str, n_modes: int, seed: int = 1) -> dict:
     t0 = time.perf_counter()
     modes, delays, info = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), {"frequencies": {"max_modes": n_modes}})
     t1 = time.perf_counter()
-    result = fitting.fit_orbit(delays, seed=seed, target="scaling", jitter=True)
+    result = fitting.fit_orbit(delays, seed=seed, target="scaling", jitter=True, m1=M1)
     t2 = time.perf_counter()
     return {"quarters": quarters, "n_points": len(lc), "span_d": float(lc["time"].iloc[-1] - lc["time"].iloc[0]),
             "n_modes": n_modes, "n_used": int(modes["use"].sum()), "delays_s": t1 - t0, "fit_s": t2 - t1,

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from phasemod.config import defaults
 from phasemod import fitting, orbit
 from phasemod.fitting import pm2
 from phasemod.fitting.likelihood import DelayData
@@ -26,6 +27,9 @@ from phasemod.validation.scoring import pull
 from phasemod.seeding import target_rng
 from phasemod.simulate.delays import SPAN, T0, delay_curve
 from phasemod.timedelays.hound import star_time_delays
+
+#: the survey's primary mass [Msun] (config schema default)
+M1 = defaults()["m1"]
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 
@@ -86,8 +90,8 @@ def test_fig7_undersampling_correction(e, inv_eta):
     table, _ = delay_curve(FIG7["porb"], FIG7["asini"], e, FIG7["varpi"], FIG7["phi_p"], dt=dt, sigma=sigma,
                            noise=False)
     truth = {"asini": 200.0, "e": e, "mass_function": float(orbit.mass_function(200.0, 200.0))}
-    corrected = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}")
-    plain = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}", segment_length=0.0)
+    corrected = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}", m1=M1)
+    plain = fitting.fit_orbit(table, seed=1, target=f"fig7-{e}", segment_length=0.0, m1=M1)
     assert corrected.converged, corrected.message
     for name, value in truth.items():
         assert abs(pull(corrected.summary, name, value)) < 1.0, name
@@ -110,7 +114,7 @@ def test_long_period_orbit_with_gradient(noise):
     """Table 'data_set_length': within 2 sigma; f(M) within 1 sigma (noise-free: all within 1 sigma)."""
     table, line = delay_curve(**LONG, sigma=10.0, t_ref=T0, noise=noise, remove_line=True, seed=0,
                               name="long")
-    res = fitting.fit_orbit(table, seed=2, target="long-period")
+    res = fitting.fit_orbit(table, seed=2, target="long-period", m1=M1)
     s = res.summary
     assert res.converged, res.message
     assert res.flags["p_longer_than_data"]
@@ -131,7 +135,7 @@ def test_long_period_orbit_with_gradient(noise):
 @pytest.fixture(scope="module")
 def moderate():
     table, _ = delay_curve(130.0, 90.0, 0.3, 2.5, 0.45, sigma=6.0, gradient=0.02, seed=11, name="moderate")
-    return table, fitting.fit_orbit(table, seed=5, target="moderate")
+    return table, fitting.fit_orbit(table, seed=5, target="moderate", m1=M1)
 
 
 def test_injected_orbit_and_gradient_recovered(moderate):
@@ -151,7 +155,7 @@ def test_injected_orbit_and_gradient_recovered(moderate):
 def test_plain_sampler_agrees_with_marginalised(moderate):
     """tau0 and the gradient sampled explicitly give the same posterior as integrating them out."""
     table, marg = moderate
-    plain = fitting.fit_orbit(table, seed=6, target="moderate", marginalise_linear=False)
+    plain = fitting.fit_orbit(table, seed=6, target="moderate", marginalise_linear=False, m1=M1)
     assert plain.converged, plain.message
     for name in ("porb", "asini", "e", "varpi", "phi_p", "tau0", "gradient", "mass_function"):
         a, b = marg.summary, plain.summary
@@ -165,8 +169,8 @@ def test_plain_sampler_agrees_with_marginalised(moderate):
 def test_phase_binning_gives_equal_results():
     """Paper Sect 2.3.5: folded and binned delays, same orbit and same error bars (P fixed, no drift)."""
     table, _ = delay_curve(47.3, 80.0, 0.5, 1.0, 0.2, sigma=12.0, seed=3, name="binning")
-    full = fitting.fit_orbit(table, seed=1, target="bin", porb_fixed=47.3, gradient=False)
-    binned = fitting.fit_orbit(table, seed=1, target="bin", porb_fixed=47.3, n_bins=40)
+    full = fitting.fit_orbit(table, seed=1, target="bin", porb_fixed=47.3, gradient=False, m1=M1)
+    binned = fitting.fit_orbit(table, seed=1, target="bin", porb_fixed=47.3, n_bins=40, m1=M1)
     assert binned.flags["binned"] and binned.data.n == 40 and full.data.n == 150
     for name in ("asini", "e", "varpi", "phi_p", "mass_function"):
         a, b = full.summary, binned.summary
@@ -180,8 +184,8 @@ def test_jitter_absorbs_underestimated_errors():
     """Delays scattered 2x more than their error bars: the jitter term restores honest errors."""
     table, _ = delay_curve(70.0, 60.0, 0.3, 3.0, 0.7, sigma=10.0, seed=8, name="jitter")
     table["tau_err"] = 5.0  # quoted errors half the true scatter
-    formal = fitting.fit_orbit(table, seed=1, target="jitter")
-    jit = fitting.fit_orbit(table, seed=1, target="jitter", jitter=True)
+    formal = fitting.fit_orbit(table, seed=1, target="jitter", m1=M1)
+    jit = fitting.fit_orbit(table, seed=1, target="jitter", jitter=True, m1=M1)
     assert formal.flags["errors_underestimated"] and formal.fit_stats["chi2_red"] > 2
     assert jit.flags["jitter_fitted"] and jit.converged
     assert jit.summary["jitter"] == pytest.approx(np.sqrt(10.0**2 - 5.0**2), rel=0.2)
@@ -198,11 +202,11 @@ def test_jitter_absorbs_underestimated_errors():
 def test_circular_summary_straddling_zero():
     rng = np.random.default_rng(1)
     varpi = np.mod(rng.normal(0.05, 0.1, 20000), 2 * np.pi)
-    value, lo, hi = fitting.fit._summarise("varpi", varpi)
+    value, lo, hi = fitting.summarise("varpi", varpi)
     assert value == pytest.approx(0.05, abs=0.01)
     assert lo == pytest.approx(0.1, rel=0.05) and hi == pytest.approx(0.1, rel=0.05)
     phi = np.mod(rng.normal(0.99, 0.02, 20000), 1.0)
-    value, lo, hi = fitting.fit._summarise("phi_p", phi)
+    value, lo, hi = fitting.summarise("phi_p", phi)
     assert value == pytest.approx(0.99, abs=0.002) and lo == pytest.approx(0.02, rel=0.05)
 
 
@@ -212,7 +216,7 @@ def test_chains_saved_and_catalogue_row(moderate, tmp_path):
     assert path.name == "moderate.npz" and path.exists()
     back = fitting.load_chains(path)
     np.testing.assert_array_equal(back["chains"], res.chains)
-    assert back["names"] == list(fitting.fit.PHYSICAL) and back["target"] == "moderate"
+    assert back["names"] == list(fitting.PHYSICAL) and back["target"] == "moderate"
     assert back["summary"]["porb"] == res.summary["porb"]
     assert back["diagnostics"]["converged"] == res.converged
     np.testing.assert_array_equal(back["tau"], res.data.tau)
@@ -230,9 +234,9 @@ def test_fit_is_reproducible_with_a_seed():
     table = table.iloc[::3].reset_index(drop=True)
     table.attrs.update(segment_length=10.0, t_ref=T0 + SPAN / 2)
     kw = dict(n_steps=600, n_burn=600, max_steps=600)
-    a = fitting.fit_orbit(table, seed=9, target="r", **kw)
-    b = fitting.fit_orbit(table, seed=9, target="r", **kw)
-    c = fitting.fit_orbit(table, seed=10, target="r", **kw)
+    a = fitting.fit_orbit(table, seed=9, target="r", **kw, m1=M1)
+    b = fitting.fit_orbit(table, seed=9, target="r", **kw, m1=M1)
+    c = fitting.fit_orbit(table, seed=10, target="r", **kw, m1=M1)
     np.testing.assert_array_equal(a.chains, b.chains)
     assert a.summary == b.summary
     assert not np.array_equal(a.chains, c.chains)
@@ -241,9 +245,9 @@ def test_fit_is_reproducible_with_a_seed():
 def test_too_few_delays_and_bad_ranges_are_errors():
     table, _ = delay_curve(60.0, 40.0, 0.2, 1.0, 0.3)
     with pytest.raises(fitting.FitError, match="too few"):
-        fitting.fit_orbit(table.iloc[:6])
+        fitting.fit_orbit(table.iloc[:6], m1=M1)
     with pytest.raises(fitting.FitError, match="period range"):
-        fitting.fit_orbit(table, porb_range=(100.0, 50.0))
+        fitting.fit_orbit(table, porb_range=(100.0, 50.0), m1=M1)
 
 
 # --------------------------------------------------------------------------
@@ -259,7 +263,7 @@ def test_pull_statistics_over_a_grid_of_orbits():
                  "asini": rng.uniform(60, 200), "e": rng.uniform(0.15, 0.7),
                  "varpi": rng.uniform(0, 2 * np.pi), "phi_p": rng.uniform(0, 1)}
         table, _ = delay_curve(**truth, sigma=10.0, seed=k, name="pulls")
-        res = fitting.fit_orbit(table, seed=k, target=f"pull-{k}")
+        res = fitting.fit_orbit(table, seed=k, target=f"pull-{k}", m1=M1)
         assert res.converged, res.message
         s = res.summary
         pulls += [pull(s, "porb", truth["porb"]), pull(s, "asini", truth["asini"]), pull(s, "e", truth["e"]),
@@ -285,7 +289,7 @@ def test_end_to_end_from_a_simulated_light_curve():
                 quarters="1-16")
     lc, truth = simulate_star(spec, seed=3, target="e2e")
     _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 3}})
-    res = fitting.fit_orbit(delays, seed=3, target="e2e")
+    res = fitting.fit_orbit(delays, seed=3, target="e2e", m1=M1)
     assert res.converged, res.message
     s = res.summary
     for name in ("porb", "asini", "e", "mass_function"):
@@ -308,7 +312,7 @@ def test_kic9651065_orbit_matches_murphy_2018():
     raw = np.loadtxt(path)
     time, flux = raw[:, 0], -1e3 * (raw[:, 1] - np.median(raw[:, 1]))
     _, delays, _ = star_time_delays(time, flux, {"frequencies": {"max_modes": 9}})  # as the survey makes them
-    res = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=True)
+    res = fitting.fit_orbit(delays, seed=0, target="KIC 9651065", jitter=True, m1=M1)
     assert res.converged, res.message
     s = res.summary
     # the formal segment errors are too small (reduced chi^2 ~ 7): the jitter term says by how much

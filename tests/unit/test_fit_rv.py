@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 from scipy import integrate
 
+from phasemod.config import defaults
 from phasemod import fitting, orbit
 from phasemod.fitting.likelihood import RVData, joint_log_likelihood, rv_log_likelihood_marginal, rv_model
 from phasemod.io.rv import read_rv
@@ -24,6 +25,9 @@ from phasemod.seeding import target_rng
 from phasemod.simulate.delays import delay_curve
 from phasemod.simulate.lightcurve import draw_rv_times, rv_epochs
 from phasemod.timedelays.hound import star_time_delays
+
+#: the survey's primary mass [Msun] (config schema default)
+M1 = defaults()["m1"]
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
@@ -98,8 +102,8 @@ def test_joint_likelihood_adds_delays_and_rvs():
 @pytest.fixture(scope="module")
 def sb1_fits():
     table, rv, tp = simulated()
-    pm = fitting.fit_joint(table, target="sb1", **FAST)
-    joint = fitting.fit_joint(table, rv1=rv, target="sb1", **FAST)
+    pm = fitting.fit_joint(table, target="sb1", **FAST, m1=M1)
+    joint = fitting.fit_joint(table, rv1=rv, target="sb1", **FAST, m1=M1)
     return table, rv, tp, pm, joint
 
 
@@ -129,7 +133,7 @@ def test_rv_only_fit_recovers_the_orbit():
     tp = 55782.2
     rv = rv_epochs(draw_rv_times(rng, 24, 55700.0, 56500.0), truth["porb"], truth["asini"], truth["e"],
                    truth["varpi"], tp, 0.3, -23.0, rng)
-    res = fitting.fit_joint(rv1=rv, porb_range=(10.0, 20.0), target="rvonly", **FAST)
+    res = fitting.fit_joint(rv1=rv, porb_range=(10.0, 20.0), target="rvonly", **FAST, m1=M1)
     assert res.rhat_max < 1.05, res.message
     for name, value in truth.items():
         assert within(res.summary, name, value, 3.0), (name, res.summary[name])
@@ -156,7 +160,7 @@ def test_save_chains_of_an_rv_only_fit(tmp_path):
     rng = target_rng(5, "rvonly2", "rv")
     rv = rv_epochs(draw_rv_times(rng, 15, 55700.0, 55800.0), 10.0, 30.0, 0.1, 1.0, 55705.0, 0.3, 0.0, rng)
     res = fitting.fit_joint(rv1=rv, porb_range=(5.0, 20.0), target="rvonly2", n_steps=500, n_burn=500,
-                        max_steps=500)
+                        max_steps=500, m1=M1)
     out = fitting.load_chains(fitting.save_chains(res, tmp_path / "c.npz"))
     assert out["chains"].shape[-1] == len(fitting.JOINT_PHYSICAL) and out["time"].size == 0
 
@@ -202,7 +206,7 @@ def test_published_kic6780873_orbit_does_not_fit_these_rvs(kic6780873):
 def test_kic6780873_pm_rv(kic6780873):
     """PM + RV of KIC 6780873 with an RV jitter term (the RVs scatter by ~1.3 km/s about any orbit)."""
     delays, rv = kic6780873
-    res = fitting.fit_joint(delays, rv1=rv, rv_jitter=True, target="KIC 6780873", **FAST)
+    res = fitting.fit_joint(delays, rv1=rv, rv_jitter=True, target="KIC 6780873", **FAST, m1=M1)
     s = res.summary
     # the published values within 2 sigma (ours and theirs in quadrature)
     for name in ("asini", "mass_function", "k1"):
@@ -219,7 +223,7 @@ def test_kic6780873_pm_rv(kic6780873):
                    "see test_published_kic6780873_orbit_does_not_fit_these_rvs and docs/rv_pb2.md")
 def test_kic6780873_table3_to_the_letter(kic6780873):
     delays, rv = kic6780873
-    res = fitting.fit_joint(delays, rv1=rv, target="KIC 6780873", **FAST)
+    res = fitting.fit_joint(delays, rv1=rv, target="KIC 6780873", **FAST, m1=M1)
     s = res.summary
     for name, (v, lo, hi) in TABLE3_PMRV.items():
         err = 0.5 * (s[name + "_err_minus"] + s[name + "_err_plus"])

@@ -13,10 +13,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from phasemod.config import defaults
 from phasemod import orbit
 from phasemod.fitting import pb2
 from phasemod.simulate.delays import delay_curve
 from phasemod.timedelays.hound import star_time_delays
+
+#: the survey's primary mass [Msun] (config schema default)
+M1 = defaults()["m1"]
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
@@ -75,7 +79,7 @@ def test_pb2_joint_fit_gives_the_mass_ratio():
     # paper Fig pb2: P = 100 d, e = 0.8, m1 / m2 = 0.9 (q = m2 / m1 = 1.11; a2 = 0.9 a1).  5-d segments:
     # with 10-d ones periastron falls between segments and the e-asini tail needs far longer chains
     table = per_mode_table(dt=5.0)
-    res, a = pb2.fit_pb2(table, primary_mode="0", target="pb2", **dict(FAST, n_burn=3000, max_steps=6000))
+    res, a = pb2.fit_pb2(table, primary_mode="0", target="pb2", **dict(FAST, n_burn=3000, max_steps=6000), m1=M1)
     s = res.summary
     assert res.converged, res.message
     truth = {"porb": 100.0, "asini": 150.0, "asini2": 135.0, "e": 0.8, "varpi": 1.0, "q": 1 / 0.9,
@@ -96,7 +100,7 @@ def test_simulated_pb2_from_its_light_curve():
                 n_modes2=3, noise_mmag=0.5, spectrum="radial3", n_rv=10, n_rv2=10, rv_err=0.5, gamma=5.0)
     lc, truth = simulate_star(spec, seed=1, target="pb2")
     modes, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 6}})
-    res, a = pb2.fit_pb2(delays, rv1=truth["rv1"], rv2=truth["rv2"], target="pb2", **FAST)
+    res, a = pb2.fit_pb2(delays, rv1=truth["rv1"], rv2=truth["rv2"], target="pb2", **FAST, m1=M1)
     # every mode assigned, to the star that carries it in the simulation
     injected = truth["modes"]
     for m, star in zip(a["mode"], a["star"]):
@@ -141,7 +145,7 @@ def test_kic10080943_pm_rv_reproduces_table4(kic10080943):
     modes, delays, rva, rvb = kic10080943
     amps = dict(enumerate(modes.loc[modes["use"], "amplitude"]))
     amps = {str(i): a for i, a in amps.items()}  # delays label mode j = the j-th used mode
-    res, a = pb2.fit_pb2(delays, rv1=rva, rv2=rvb, amplitudes=amps, target="KIC 10080943", **FAST)
+    res, a = pb2.fit_pb2(delays, rv1=rva, rv2=rvb, amplitudes=amps, target="KIC 10080943", **FAST, m1=M1)
     freq = delays.groupby("mode")["frequency"].first().to_dict()
     star_of = {round(freq[m], 2): s for m, s in zip(a["mode"], a["star"])}
     # modes the paper uses (13.95, 15.68, 12.89, 14.20, 19.64 c/d): the strong ones assigned, in antiphase
