@@ -19,14 +19,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phasemod.config import defaults
 from phasemod import fitting, orbit
+from phasemod.config import defaults
 from phasemod.fitting import pm2
 from phasemod.fitting.likelihood import DelayData
-from phasemod.validation.scoring import pull
 from phasemod.seeding import target_rng
 from phasemod.simulate.delays import SPAN, T0, delay_curve
+from phasemod.simulate.lightcurve import simulate_star
 from phasemod.timedelays.hound import star_time_delays
+from phasemod.validation.scoring import pull
 
 #: the survey's primary mass [Msun] (config schema default)
 M1 = defaults()["m1"]
@@ -283,8 +284,6 @@ def test_pull_statistics_over_a_grid_of_orbits():
 # --------------------------------------------------------------------------
 def test_end_to_end_from_a_simulated_light_curve():
     """The hare: a Kepler-like light curve (Q1-16, three radial modes), analysed like a real star."""
-    from phasemod.simulate.lightcurve import simulate_star
-
     spec = dict(porb=120.0, asini=150.0, e=0.35, varpi=2.0, phi_p=0.4, spectrum="radial3", noise_mmag=1.0,
                 quarters="1-16")
     lc, truth = simulate_star(spec, seed=3, target="e2e")

@@ -10,6 +10,8 @@ seeded noise; simulated RVs are phasemod.orbit.radial_velocity at random
 epochs with seeded noise (phasemod.simulate.lightcurve.rv_epochs).
 """
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +19,24 @@ import pandas as pd
 import pytest
 from scipy import integrate
 
-from phasemod.config import defaults
 from phasemod import fitting, orbit
-from phasemod.fitting.likelihood import RVData, joint_log_likelihood, rv_log_likelihood_marginal, rv_model
+from phasemod.config import defaults
+from phasemod.fitting.likelihood import (
+    DelayData,
+    RVData,
+    joint_log_likelihood,
+    log_likelihood_marginal,
+    rv_log_likelihood_marginal,
+    rv_model,
+)
+from phasemod.io import read_lightcurve
 from phasemod.io.rv import read_rv
 from phasemod.seeding import target_rng
 from phasemod.simulate.delays import delay_curve
-from phasemod.simulate.lightcurve import draw_rv_times, rv_epochs
+from phasemod.simulate.lightcurve import draw_rv_times, rv_epochs, simulate_star
+from phasemod.survey.plots import plot_orbit_rv
+from phasemod.survey.stages import fit_batch, ingest_batch
+from phasemod.tables import read_table
 from phasemod.timedelays.hound import star_time_delays
 
 #: the survey's primary mass [Msun] (config schema default)
@@ -88,7 +101,6 @@ def test_rv_likelihood_is_integrated_over_gamma():
 
 def test_joint_likelihood_adds_delays_and_rvs():
     table, rv, tp = simulated()
-    from phasemod.fitting.likelihood import DelayData, log_likelihood_marginal
     d = DelayData.from_table(table)
     r = RVData.from_tables(rv)
     args = (TRUTH["porb"], TRUTH["asini"], TRUTH["e"], TRUTH["varpi"], tp)
@@ -178,8 +190,6 @@ def kic6780873():
     lc_path, rv_path = DATA / "kic6780873_lc.txt", DATA / "kic6780873_JDrv.txt"
     if not lc_path.exists():
         pytest.skip(f"real data not available: {lc_path}")
-    from phasemod.io import read_lightcurve
-
     lc = read_lightcurve(lc_path)
     _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 2}})
     return delays, read_rv(rv_path)
@@ -235,9 +245,6 @@ def test_kic6780873_table3_to_the_letter(kic6780873):
 # The fit stage: RV files in the targets table switch the joint fit on
 # --------------------------------------------------------------------------
 def test_fit_batch_reads_rv_files_and_fits_jointly(tmp_path):
-    from phasemod.simulate.lightcurve import simulate_star
-    from phasemod.survey.stages import fit_batch
-
     spec = dict(porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3, spectrum="radial3",
                 noise_mmag=0.5, n_rv=12, rv_err=0.5, gamma=7.0, quarters=tuple(range(1, 9)))
     lc, truth = simulate_star(spec, seed=2, target="sb1")
@@ -270,8 +277,6 @@ def test_fit_batch_reads_rv_files_and_fits_jointly(tmp_path):
 
 
 def test_orbit_figure_shows_delays_rvs_and_the_solution(sb1_fits, tmp_path):
-    from phasemod.survey.plots import plot_orbit_rv
-
     table, rv, tp, pm, joint = sb1_fits
     fig = plot_orbit_rv(joint, tmp_path / "sb1.png")
     assert (tmp_path / "sb1.png").stat().st_size > 10_000
@@ -292,16 +297,8 @@ def test_orbit_figure_shows_delays_rvs_and_the_solution(sb1_fits, tmp_path):
 @pytest.mark.slow
 def test_workflow_with_rv_files(tmp_path):
     """Snakemake end to end: a simulated SB1 and a simulated PB2-SB2 whose RVs the simulator wrote to files."""
-    import subprocess
-    import sys
-
-    import yaml
-
-    from phasemod.simulate.lightcurve import simulate_star
-    from phasemod.tables import read_table
-
     repo = Path(__file__).resolve().parents[2]
-    defaults = yaml.safe_load((repo / "config" / "config.yaml").read_text())["simulate"]["defaults"]
+    sim_defaults = defaults()["simulate"]["defaults"]
     stars = {
         "sb1": dict(porb=20.0, asini=40.0, e=0.1, varpi=2.0, phi_p=0.3, spectrum="radial3", n_modes=3,
                     quarters="1-8", n_rv=12, rv_err=0.5, gamma=7.0),
@@ -311,7 +308,7 @@ def test_workflow_with_rv_files(tmp_path):
     }
     rows = []
     for name, spec in stars.items():
-        _, truth = simulate_star({**defaults, **spec}, seed=0, target=name)  # the workflow's seed and target
+        _, truth = simulate_star({**sim_defaults, **spec}, seed=0, target=name)  # the workflow's seed and target
         row = {"target": name, "source": "simulate", **spec}
         for key, col in (("rv1", "rv_path"), ("rv2", "rv2_path")):
             if truth[key] is not None:
@@ -337,8 +334,6 @@ def test_workflow_with_rv_files(tmp_path):
 
 def test_simulated_targets_observe_their_rvs_and_the_fit_uses_them():
     """Hare and hounds with RVs: ingest hands the simulator's RVs (never its orbit) to the fit stage."""
-    from phasemod.survey.stages import fit_batch, ingest_batch
-
     targets = pd.DataFrame([
         dict(target="rv_hare", source="simulate", porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3,
              spectrum="radial3", noise_mmag=0.5, n_rv=12, rv_err=0.5, gamma=7.0, quarters="1-8"),

@@ -13,10 +13,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from phasemod.config import defaults
 from phasemod import orbit
+from phasemod.config import defaults
 from phasemod.fitting import pb2
+from phasemod.io import read_lightcurve
+from phasemod.io.rv import read_rv
 from phasemod.simulate.delays import delay_curve
+from phasemod.simulate.lightcurve import simulate_star
+from phasemod.survey import stages
 from phasemod.timedelays.hound import star_time_delays
 
 #: the survey's primary mass [Msun] (config schema default)
@@ -94,8 +98,6 @@ def test_pb2_joint_fit_gives_the_mass_ratio():
 @pytest.mark.slow
 def test_simulated_pb2_from_its_light_curve():
     """The simulator's Fig pb2 system end to end: light curve -> per-mode delays -> assignment -> fitting."""
-    from phasemod.simulate.lightcurve import simulate_star
-
     spec = dict(porb=100.0, asini=150.0, e=0.8, varpi=1.0, phi_p=0.2, pulsators=2, q=1 / 0.9, n_modes=3,
                 n_modes2=3, noise_mmag=0.5, spectrum="radial3", n_rv=10, n_rv2=10, rv_err=0.5, gamma=5.0)
     lc, truth = simulate_star(spec, seed=1, target="pb2")
@@ -128,9 +130,6 @@ def kic10080943():
     lc_path = DATA / "kic10080943_lc.txt"
     if not lc_path.exists():
         pytest.skip(f"real data not available: {lc_path}")
-    from phasemod.io import read_lightcurve
-    from phasemod.io.rv import read_rv
-
     lc = read_lightcurve(lc_path)
     # blind, as in the survey: 10-d segments first; the 15.3-d orbit is found in short segments from the
     # sign-blind combination of the modes (the weighted mean of two pulsators in antiphase cancels)
@@ -165,8 +164,6 @@ def test_kic10080943_pm_rv_reproduces_table4(kic10080943):
 def test_failed_automatic_pb2_fit_falls_back_to_one_star(monkeypatch):
     """In a survey a wrong automatic mode split (a noisy mode in antiphase) must not cost the binary its
     orbit: if the PB2 fit fails, the stage fits one star and says so in ``fit_message``."""
-    from phasemod.survey import stages
-
     table = per_mode_table(porb=100.0, asini=150.0, e=0.3)
     table.attrs.update(segment_length=10.0, t_ref=table["time"].mean())
     mean = table.groupby("time", as_index=False).agg(segment_start=("segment_start", "first"),
