@@ -7,16 +7,16 @@ the files.  Run from the repository root:  python docs/make_column_docs.py
 
 from pathlib import Path
 
+from phasemod.detection.completeness import COMPLETENESS_COLUMNS
+from phasemod.detection.injection import INJECTION_COLUMNS
+from phasemod.detection.limits import LIMIT_COLUMNS
+from phasemod.survey import catalogue
+
 OUT = Path(__file__).resolve().parent / "columns.md"
 PIPE = "\\|"
 
 
 def tables():
-    from phasemod.survey import catalogue
-    from phasemod.detection.completeness import COMPLETENESS_COLUMNS
-    from phasemod.detection.injection import INJECTION_COLUMNS
-    from phasemod.detection.limits import LIMIT_COLUMNS
-
     return {
         "targets.parquet": catalogue.TARGET_COLUMNS,
         "candidates.parquet": catalogue.CANDIDATE_COLUMNS,

@@ -12,14 +12,18 @@ period grid), ``completeness.parquet``, ``frequencies.parquet`` and
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import astropy.units as u
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
+from astropy.table import Table
 
 from phasemod.detection.completeness import COMPLETENESS_COLUMNS
 from phasemod.detection.injection import INJECTION_COLUMNS
 from phasemod.detection.limits import LIMIT_COLUMNS
-from phasemod.tables import target_row
+from phasemod.tables import METADATA_KEY, target_row
 
 TARGET_COLUMNS = {
     "target": ("", "target id"),
@@ -220,14 +224,6 @@ def export_table(parquet_path, out_path, format=None):
         The written table (units and descriptions from the Parquet field
         metadata, provenance JSON under ``meta["PHASEMOD"]``).
     """
-    from pathlib import Path
-
-    import astropy.units as u
-    import pyarrow.parquet as pq
-    from astropy.table import Table
-
-    from phasemod.tables import METADATA_KEY
-
     arrow = pq.read_table(parquet_path)
     frame = arrow.to_pandas()
     for name in frame.columns:  # FITS has no object columns: strings stay strings, missing become ""

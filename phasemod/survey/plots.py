@@ -270,7 +270,6 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
     o = _best_orbit(result)
     porb, tp = o["porb"], o["t_p"]
     two = np.isfinite(o["asini2"])
-    gamma = o["gamma"] if np.isfinite(o["gamma"]) else 0.0
     fig = _figure((7.0, 7.0))
     ax_t, ax_p = fig.subplots(2, 1)
     rv_t, rv_p = ax_t.twinx(), ax_p.twinx()
@@ -286,7 +285,6 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
         ax_t.errorbar(data.time, tau, data.tau_err, fmt=".", ms=2, color=colour, alpha=0.4, lw=0.5,
                       gid=f"delays{k}", label=f"time delays, star {k}")
         phase = np.mod((data.time - tp) / porb, 1.0)
-        edges = np.linspace(0, 1, n_phase_bins + 1)
         idx = np.minimum((phase * n_phase_bins).astype(int), n_phase_bins - 1)
         w = 1 / data.tau_err**2
         ph_b, tau_b, err_b = [], [], []
