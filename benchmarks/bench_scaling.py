@@ -1,7 +1,7 @@
 """How one star's cost grows with light-curve length and number of modes (library, no workflow).
 
 One simulated binary (P = 20 d, a1 sin i / c = 30 s, e = 0.2, 0.2 mmag noise),
-timed through ``stages.star_time_delays`` (filter + frequencies + time delays)
+timed through ``phasemod.timedelays.hound.star_time_delays`` (filter + frequencies + time delays)
 and ``fitting.fit_orbit`` (MCMC), stage by stage:
 
 * length: 1, 2, 4, 8, 12 quarters from Q2 (Q1 is only 34 d), and Q1-17, with 8 modes;

@@ -130,7 +130,7 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
     Parameters
     ----------
     delays : pandas.DataFrame
-        A :func:`phasemod.timedelays.timedelay.measure_time_delays` table (per-mode rows
+        A :func:`phasemod.timedelays.measure_time_delays` table (per-mode rows
         and ``mode == "mean"`` rows), or the mean curve alone (columns
         ``time`` [d], ``tau`` [s], ``tau_err`` [s]).  Per-mode rows enable
         the spurious-peak check.

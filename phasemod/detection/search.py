@@ -78,7 +78,7 @@ def _clean(frame: pd.DataFrame, what: str):
 
 
 def mean_delays(delays: pd.DataFrame):
-    """The weighted-mean time-delay curve of a :func:`phasemod.timedelays.timedelay.measure_time_delays` table.
+    """The weighted-mean time-delay curve of a :func:`phasemod.timedelays.measure_time_delays` table.
 
     Parameters
     ----------

@@ -41,7 +41,7 @@ integrated out analytically (:func:`log_likelihood_marginal`), leaving a
 likelihood of the five orbital elements alone.
 
 All kernels are compiled with numba; ``*_kernel`` functions can be called from
-other numba code (the sampler's log-posterior in :mod:`phasemod.fitting.fit`).
+other numba code (the log-posteriors of :mod:`phasemod.fitting.problem`).
 
 Units: times [d] (BJD - 2400000 by convention), delays [s], ``asini`` =
 a1 sin i / c [s], angles [rad], ``gradient`` [s/d].
@@ -264,7 +264,7 @@ class DelayData:
     @classmethod
     def from_table(cls, delays: pd.DataFrame, segment_length=None, mode="mean", t_ref=None,
                    cadence=KEPLER_LC_CADENCE, name="delays"):
-        """Delays from a :func:`phasemod.timedelays.timedelay.measure_time_delays` table.
+        """Delays from a :func:`phasemod.timedelays.measure_time_delays` table.
 
         Parameters
         ----------
@@ -281,7 +281,7 @@ class DelayData:
             Which rows of a long table to fit ("mean", or a mode index).
         t_ref : float, optional
             Reference time [d]; default ``attrs["t_ref"]`` (the light curve's
-            mid-point in :mod:`phasemod.timedelays.timedelay`), else the middle of the
+            mid-point in :mod:`phasemod.timedelays.segments`), else the middle of the
             delays' time range.
         cadence : float, optional
             Sampling interval [d] of the light curve behind ``n_points``.
@@ -448,7 +448,7 @@ def phase_bin(data: DelayData, porb, n_bins=50) -> DelayData:
     order in ``Delta t / P``.
 
     Only valid for a fixed period and without a phase drift (the fold assumes
-    both); the fit (:func:`phasemod.fitting.fit.fit_orbit` with ``n_bins``) fixes P and
+    both); the fit (:func:`phasemod.fitting.fit_orbit` with ``n_bins``) fixes P and
     sets the gradient to zero.  Jitter cannot be fitted to binned data (it acts
     per original point) and the errors must be right before binning.
 

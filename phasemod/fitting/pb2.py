@@ -7,7 +7,7 @@ the mass ratio: ``tau_2(t) = -(a2 / a1) tau_1(t) = -tau_1(t) / q`` with
 
 Assignment
 ----------
-From the per-mode delay table (:mod:`phasemod.timedelays.timedelay`: rows ``mode`` =
+From the per-mode delay table (:mod:`phasemod.timedelays.segments`: rows ``mode`` =
 "0", "1", ... ), on the segments all used modes share:
 
 1. each mode's delays are centred (weighted mean removed: the phase zero

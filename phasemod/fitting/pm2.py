@@ -22,7 +22,7 @@ so noise-free harmonics give the orbit exactly for any e; then
 ``phi_p`` from ``phi_1`` and ``asini = A_1 / (xi_1 sinc(pi eta))``.
 
 These are starting values for the least-squares and MCMC fit
-(:mod:`phasemod.fitting.fit`), not final results: the harmonics of a noisy,
+(:mod:`phasemod.fitting.engine`), not final results: the harmonics of a noisy,
 unevenly sampled delay curve are biased by each other and by the
 higher harmonics that an eccentric orbit has.
 """

@@ -29,6 +29,7 @@ import pandas as pd
 
 from phasemod import __version__ as PHASEMOD_VERSION
 from phasemod import orbit
+from phasemod.config import defaults
 from phasemod.constants import DAY
 from phasemod.io.canonical import make_lightcurve
 from phasemod.seeding import target_rng
@@ -170,7 +171,7 @@ class StarSpec:
     t_ref: float = DEFAULT_T_REF
     pulsators: int = 1
     q: float = 1.0
-    m1: float = 1.8
+    m1: float = defaults()["m1"]  # the survey's primary mass [Msun] (phasemod/config_schema.yaml)
     tau_method: str = "exact"
     n_max: int = 100
     spectrum: str = "typical"
