@@ -88,6 +88,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from phasemod.config import defaults
 from phasemod.fitting import mcmc
 from phasemod.fitting.likelihood import DelayData, RVData, phase_bin
 from phasemod.fitting.problem import JointProblem, OrbitProblem, rv_k_factor
@@ -108,6 +109,9 @@ from phasemod.fitting.start import (
     orbit_start,
 )
 from phasemod.seeding import target_rng
+
+# The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
+FIT = defaults("fit")
 
 __all__ = ["Posterior", "dispersed_starts", "sample_posterior", "fit_orbit", "fit_joint", "fit_table"]
 
@@ -300,22 +304,22 @@ def fit_orbit(
     porb_range=None,
     seed=0,
     target="",
-    n_chains=4,
-    n_steps=2500,
-    n_burn=2000,
-    max_steps=20000,
+    n_chains=FIT["n_chains"],
+    n_steps=FIT["n_steps"],
+    n_burn=FIT["n_burn"],
+    max_steps=FIT["max_steps"],
     segment_length=None,
     t_ref=None,
     jitter=False,
-    gradient=True,
+    gradient=FIT["gradient"],
     marginalise_linear=True,
     porb_fixed=None,
     n_bins=None,
-    max_period_factor=4.0,
+    max_period_factor=FIT["max_period_factor"],
     asini_max=None,
     e_max=0.99,
-    rhat_target=1.01,
-    ess_target=400,
+    rhat_target=FIT["rhat_target"],
+    ess_target=FIT["ess_target"],
     mixture=None,
 ):
     """Fit a Keplerian orbit to time delays: period search, PM2 start, MCMC.
@@ -353,7 +357,9 @@ def fit_orbit(
         Reference time [d] of phi_p and of the gradient; default the table's
         ``attrs["t_ref"]`` (mid-point of the light curve).
     jitter : bool, optional
-        Fit an extra white-noise term (see the module docstring).
+        Fit an extra white-noise term (see the module docstring).  Off here
+        (the paper's model: formal errors only); the survey turns it on for
+        real delays with its ``fit.jitter`` setting.
     gradient : bool, optional
         Fit the linear drift (Sect 3.2); False fixes it at 0.
     marginalise_linear : bool, optional
@@ -470,23 +476,23 @@ def fit_joint(
     porb_range=None,
     seed=0,
     target="",
-    n_chains=4,
-    n_steps=2500,
-    n_burn=2000,
-    max_steps=20000,
+    n_chains=FIT["n_chains"],
+    n_steps=FIT["n_steps"],
+    n_burn=FIT["n_burn"],
+    max_steps=FIT["max_steps"],
     segment_length=None,
     t_ref=None,
     jitter=False,
     rv_jitter=False,
-    gradient=True,
+    gradient=FIT["gradient"],
     marginalise_linear=True,
     porb_fixed=None,
     n_bins=None,
-    max_period_factor=4.0,
+    max_period_factor=FIT["max_period_factor"],
     asini_max=None,
     e_max=0.99,
-    rhat_target=1.01,
-    ess_target=400,
+    rhat_target=FIT["rhat_target"],
+    ess_target=FIT["ess_target"],
     mixture=None,
 ):
     """Fit one orbit to time delays and/or RVs of one or both stars (paper Sect 4).

@@ -29,9 +29,13 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
+from phasemod.config import defaults
 from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.photometry import spectrum
 from phasemod.photometry.frequencies import linear_fit
+
+# The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
+FILTER = defaults("filter")
 
 
 def lowpass_kernel(cutoff, width, cadence=KEPLER_LC_CADENCE):
@@ -121,7 +125,7 @@ def _normalised_lowpass(values, index, kernel, n_edge=5):
     return num[index + pad] / den[index + pad]
 
 
-def highpass(time, flux, cutoff=5.0, width=2.0, protect=None, cadence=KEPLER_LC_CADENCE, max_gap=0.5):
+def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect=None, cadence=KEPLER_LC_CADENCE, max_gap=0.5):
     """Remove variability below ``cutoff`` from a light curve.
 
     Parameters
@@ -212,7 +216,7 @@ def strongest_peaks(time, flux, n_peaks, fmin, fmax, min_separation):
     return np.array(picks)
 
 
-def highpass_lightcurve(time, flux, cutoff=5.0, width=2.0, n_protect=10, cadence=KEPLER_LC_CADENCE, max_gap=0.5):
+def highpass_lightcurve(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], n_protect=FILTER["n_protect"], cadence=KEPLER_LC_CADENCE, max_gap=0.5):
     """High-pass filter with an automatic protection model of the strong modes.
 
     A first pass (:func:`highpass`) gives a light curve whose spectrum shows the

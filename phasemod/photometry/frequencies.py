@@ -32,9 +32,14 @@ import numpy as np
 import pandas as pd
 from scipy import linalg
 
+from phasemod.config import defaults
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
 from phasemod.orbit import mass_function
 from phasemod.photometry import spectrum
+
+# The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
+FREQUENCIES = defaults("frequencies")
+TIMEDELAYS = defaults("timedelays")
 
 TWO_PI = 2.0 * np.pi
 
@@ -176,16 +181,16 @@ def _local_max(grid, amp, freq, half_width):
 def extract_frequencies(
     time,
     flux,
-    fmin=5.0,
-    fmax=44.0,
-    max_modes=10,
-    min_snr=10.0,
-    noise_width=2.0,
+    fmin=FREQUENCIES["fmin"],
+    fmax=FREQUENCIES["fmax"],
+    max_modes=FREQUENCIES["max_modes"],
+    min_snr=FREQUENCIES["min_snr"],
+    noise_width=FREQUENCIES["noise_width"],
     oversample=5,
     cadence=KEPLER_LC_CADENCE,
     alias_ratio=0.9,
     resolution_factor=1.5,
-    segment_length=10.0,
+    segment_length=TIMEDELAYS["segment_length"],
     max_picks=30,
     picks_per_pass=8,
 ):

@@ -15,10 +15,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from phasemod.config import defaults
 from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.photometry.frequencies import sinusoids
 from phasemod.timedelays.periodicity import dominant_period
 from phasemod.timedelays.segments import measure_time_delays
+
+# The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
+TIMEDELAYS = defaults("timedelays")
 
 __all__ = [
     "largest_phase_gap",
@@ -36,7 +40,7 @@ def largest_phase_gap(mid_times, porb):
 
 
 def choose_segment_length(
-    time, porb, default=10.0, min_length=None, max_phase_gap=0.1, short_eta=0.25, floor=1.0, step=0.01
+    time, porb, default=TIMEDELAYS["segment_length"], min_length=None, max_phase_gap=0.1, short_eta=0.25, floor=1.0, step=0.01
 ):
     """Segment length [d] suited to an orbit of period ``porb``.
 
@@ -112,9 +116,10 @@ def resolved_modes(freqs, amplitudes, length: float, factor: float = 1.5) -> np.
 
 
 def adaptive_time_delays(
-    time, flux, freqs, t_ref, reference_phases, segment_length=10.0, min_coverage=0.5, min_segments=10,
-    auto_segment=True, snr_min=5.0, floor=1.0, amplitudes=None, short_eta=0.25, partners=None,
-    min_partner_ratio=0.1,
+    time, flux, freqs, t_ref, reference_phases, segment_length=TIMEDELAYS["segment_length"],
+    min_coverage=TIMEDELAYS["min_coverage"], min_segments=TIMEDELAYS["min_segments"],
+    auto_segment=TIMEDELAYS["auto_segment"], snr_min=TIMEDELAYS["auto_segment_snr"], floor=1.0, amplitudes=None,
+    short_eta=0.25, partners=None, min_partner_ratio=TIMEDELAYS["partner_min_ratio"],
 ):
     """Time delays with the segment length adapted to the orbit they show.
 

@@ -20,7 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from phasemod.config import defaults
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
+
+# The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
+TIMEDELAYS = defaults("timedelays")
 
 __all__ = [
     "Segment",
@@ -48,7 +52,7 @@ class Segment:
         return self.stop - self.first
 
 
-def make_segments(time, segment_length=10.0, min_coverage=0.5, cadence=KEPLER_LC_CADENCE, origin=None):
+def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverage=TIMEDELAYS["min_coverage"], cadence=KEPLER_LC_CADENCE, origin=None):
     """Cut a sorted time series into consecutive segments of equal length.
 
     Parameters
@@ -144,7 +148,8 @@ def weighted_mean_delay(tau, tau_err, axis=0):
         return np.sum(w * tau, axis=axis) / wsum, 1.0 / np.sqrt(wsum)
 
 
-def measure_time_delays(time, flux, freqs, segment_length=10.0, min_coverage=0.5, t_ref=None, reference_phases=None,
+def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_length"],
+                        min_coverage=TIMEDELAYS["min_coverage"], t_ref=None, reference_phases=None,
                         extra_freqs=()):
     """Per-mode and weighted-mean time delays of a light curve.
 
