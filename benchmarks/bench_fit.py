@@ -20,7 +20,7 @@ Sub-commands (all on one core: numba and BLAS limited to one thread):
     Pull statistics over random orbits: mean, spread, 68 per cent coverage;
     ``pulls.csv`` and ``pulls.png``.
 ``kic``
-    KIC 9651065 from its real light curve (../shared/data) with and without
+    KIC 9651065 from its real light curve (data/examples) with and without
     jitter, against Murphy et al. (2018).
 
 Run:  python benchmarks/bench_fit.py speed [--out DIR]
@@ -342,7 +342,7 @@ def bench_pulls(out: Path, n_orbits=60):
 # --------------------------------------------------------------------------
 def bench_kic(out: Path):
 
-    path = REPO / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
+    path = REPO / "data" / "examples" / "kic9651065_lc.txt.xz"
     raw = np.loadtxt(path)
     time_, flux = raw[:, 0], -1e3 * (raw[:, 1] - np.median(raw[:, 1]))
     # the delays exactly as the survey makes them

@@ -16,7 +16,7 @@ from phasemod.config import defaults
 from phasemod.timedelays.hound import target_time_delays
 
 TD = defaults("timedelays")  # the survey's time-delay settings
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
+DATA = Path(__file__).resolve().parents[1] / "data" / "examples" / "kic9651065_lc.txt.xz"
 
 
 def timed(func):

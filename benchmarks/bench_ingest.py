@@ -5,8 +5,8 @@ Two inputs:
 * FITS: a synthetic 17-quarter (Q1-Q17) long-cadence star of ~65,000 points,
   written by :func:`phasemod.simulate.writers.write_kepler_fits` (1 % of
   cadences flagged, 0.5 % NaN), read back from its folder;
-* text: the real ``kic9651065_lc.txt`` (64,028 rows, BJD-2400000 + relative
-  magnitude) from ``../shared/data/kepler``.
+* text: the real ``kic9651065_lc.txt.xz`` (64,028 rows, BJD-2400000 + relative
+  magnitude) from ``data/examples``.
 
 For each: the median wall time of ``read_lightcurve`` over several repeats,
 and a cProfile of one read listing what dominates.
@@ -36,7 +36,7 @@ from phasemod.seeding import target_rng
 from phasemod.simulate.writers import write_kepler_fits
 
 ROOT = Path(__file__).resolve().parents[1]
-TEXT_FILE = ROOT / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
+TEXT_FILE = ROOT / "data" / "examples" / "kic9651065_lc.txt.xz"
 CADENCE = 1765.4629 / 86400.0
 MODES = [(19.4777, 1.928), (21.7121, 0.850), (30.8019, 0.699), (17.6994, 0.609), (22.6943, 0.543)]
 
@@ -112,7 +112,7 @@ def main() -> None:
         timed("Parquet, canonical (read + clean)", lambda: read_lightcurve(pq), args.repeats)
 
         if TEXT_FILE.is_file():
-            text_lc = timed("text, kic9651065_lc.txt (read + clean)", lambda: read_lightcurve(TEXT_FILE),
+            text_lc = timed("text, kic9651065_lc.txt.xz (read + clean)", lambda: read_lightcurve(TEXT_FILE),
                             args.repeats)
             prov = text_lc.attrs["provenance"]
             print(f"  -> {prov['n_points']} points kept of {prov['n_input_rows']}; dropped {prov['dropped']}")

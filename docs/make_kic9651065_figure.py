@@ -1,7 +1,7 @@
 """Make docs/figures/kic9651065_timedelays.png: the project's time delays of KIC 9651065.
 
 Run from the repository root:  python docs/make_kic9651065_figure.py
-Reads ../shared/data/kepler/kic9651065_lc.txt (time BJD-2400000, relative magnitude).
+Reads data/examples/kic9651065_lc.txt.xz (time BJD-2400000, relative magnitude).
 """
 
 from pathlib import Path
@@ -16,7 +16,7 @@ from phasemod import orbit
 from phasemod.timedelays.hound import star_time_delays
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / ".." / "shared" / "data" / "kepler" / "kic9651065_lc.txt"
+DATA = ROOT / "data" / "examples" / "kic9651065_lc.txt.xz"
 OUT = ROOT / "docs" / "figures" / "kic9651065_timedelays.png"
 PUBLISHED = dict(porb=272.43, asini=184.6, e=0.467, varpi=2.199, tp=55128.3)  # Murphy et al. 2018
 

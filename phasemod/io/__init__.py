@@ -1,7 +1,7 @@
 """Light-curve ingest: Kepler FITS, text tables and Parquet -> the canonical light curve.
 
 >>> from phasemod.io import read_lightcurve
->>> lc = read_lightcurve("../shared/data/kepler/kic9651065_lc.txt")   # doctest: +SKIP
+>>> lc = read_lightcurve("data/examples/kic9651065_lc.txt.xz")   # doctest: +SKIP
 >>> lc.attrs["provenance"]["dropped"]                                  # doctest: +SKIP
 {'quality_flag': 0, 'non_finite': 0, 'duplicate_time': 0, 'outlier': 0}
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from phasemod.io.compressed import read_text_bytes
 from phasemod.io.text import detect_time_format, parse_table, resolve_time_format, to_catalogue_time
 from phasemod.io.canonical import LightCurveError
 
@@ -114,7 +115,10 @@ def read_rv(path, time_format=None) -> pd.DataFrame:
     name = str(path)
     if not path.is_file():
         raise RVError(f"{name}: RV file not found")
-    raw = path.read_bytes()
+    try:
+        raw = read_text_bytes(path)  # plain, or gzip / xz / bzip2 compressed
+    except (OSError, ValueError) as exc:
+        raise RVError(f"{name}: cannot read ({exc})") from None
     if b"\x00" in raw:
         raise RVError(f"{name}: contains NUL bytes: binary data, not an RV table")
     try:

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from phasemod.constants import BJD_REFERENCE, BKJD_TO_CATALOGUE
+from phasemod.io.compressed import read_text_bytes
 from phasemod.io.errors import IngestError, Series
 from phasemod.io.quarters import quarter_of
 
@@ -247,9 +248,11 @@ def read_text(path, time_format=None, flux_type=None) -> Series:
     time_format = resolve_time_format(time_format)
     flux_type = resolve_flux_type(flux_type)
     try:
-        raw = path.read_bytes()
+        raw = read_text_bytes(path)  # plain, or gzip / xz / bzip2 compressed
     except OSError as exc:
         raise IngestError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise IngestError(str(exc)) from None
     text = _decode(raw, name)
     if not text.strip():
         raise IngestError(f"{name}: empty file")

@@ -1,6 +1,6 @@
 """The hound's first half on real Kepler stars: frequencies and time delays.
 
-Published values: ../shared/data/README.md (KIC 9651065: Murphy et al. 2018;
+Published values: data/examples/README.md (KIC 9651065: Murphy et al. 2018;
 KIC 6780873: paper Table 3).
 """
 
@@ -20,7 +20,7 @@ pytestmark = pytest.mark.realdata
 
 @pytest.fixture(scope="module")
 def kic9651065():
-    time, flux = load_magnitude_lightcurve("kic9651065_lc.txt")
+    time, flux = load_magnitude_lightcurve("kic9651065_lc.txt.xz")
     flux = filtering.highpass_lightcurve(time, flux)
     modes = frequencies.extract_frequencies(time, flux, max_modes=9)
     return time, flux, modes
@@ -69,7 +69,7 @@ def test_kic9651065_time_delays_show_the_272_day_orbit(kic9651065):
 
 
 def test_kic6780873_short_segments_reveal_the_9_day_orbit():
-    time, flux = load_magnitude_lightcurve("kic6780873_lc.txt")
+    time, flux = load_magnitude_lightcurve("kic6780873_lc.txt.xz")
     flux = filtering.highpass_lightcurve(time, flux)
     modes = frequencies.extract_frequencies(time, flux, max_modes=2)
     np.testing.assert_allclose(np.sort(modes["frequency"][modes["use"]]), [13.4363, 14.1876], atol=1e-3)

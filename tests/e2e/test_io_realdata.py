@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from pathlib import Path
 
@@ -11,16 +12,14 @@ from astropy.io import fits
 from scipy.ndimage import median_filter
 
 from phasemod.io import IngestError, read_lightcurve
-from phasemod.io.checksums import verify_sha256sums
+from phasemod.io.checksums import read_sha256sums, verify_sha256sums
+from phasemod.io.compressed import read_text_bytes
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
-pytestmark = [
-    pytest.mark.realdata,
-    pytest.mark.skipif(not DATA.is_dir(), reason=f"real Kepler data folder {DATA} not present"),
-]
-MAG_FILE = DATA / "kic9651065_lc.txt"
-FLUX_FILE = DATA / "9651065_bkjd_flux.txt"
+DATA = Path(__file__).resolve().parents[2] / "data" / "examples"
+pytestmark = pytest.mark.realdata
+MAG_FILE = DATA / "kic9651065_lc.txt.xz"
+FLUX_FILE = DATA / "9651065_bkjd_flux.txt.xz"
 LEGACY = DATA / "kplr000757076-2009166043257_llc.fits"
 HALF_CADENCE = 0.5 * 1765.4629 / 86400.0
 
@@ -61,8 +60,13 @@ def _common(a, b):
     return j, same
 
 
-def test_shared_data_checksums():
+def test_example_data_checksums_and_provenance():
+    # the shipped files are intact ...
     assert all(verify_sha256sums(DATA / "SHA256SUMS").values())
+    # ... and their contents are the upstream files unchanged (the light curves only compressed)
+    for name, digest in read_sha256sums(DATA / "ORIGINAL_SHA256SUMS").items():
+        shipped = DATA / name if (DATA / name).exists() else DATA / f"{name}.xz"
+        assert hashlib.sha256(read_text_bytes(shipped)).hexdigest() == digest, name
 
 
 def test_formats_detected(mag_lc, flux_lc):

@@ -1,4 +1,4 @@
-"""The survey workflow, blind, on the real Kepler stars of ../shared/data (config/kepler_examples.csv).
+"""The survey workflow, blind, on the real Kepler stars of data/examples (config/kepler_examples.csv).
 
 What a user gets from ``snakemake --config targets=config/kepler_examples.csv``: every star classified
 from its light curve alone, the RV files switching on the joint fits, the PB2 split found from the
@@ -16,7 +16,6 @@ from phasemod.tables import read_table
 
 REPO = Path(__file__).resolve().parents[2]
 SNAKEMAKE = Path(sys.executable).parent / "snakemake"
-DATA = REPO.parent / "shared" / "data" / "kepler"
 
 pytestmark = [pytest.mark.slow, pytest.mark.realdata]
 
@@ -33,8 +32,6 @@ def _err(row, name, truth):
 
 @pytest.fixture(scope="module")
 def catalogue(tmp_path_factory):
-    if not DATA.exists():
-        pytest.skip(f"real data not available: {DATA}")
     results = tmp_path_factory.mktemp("kepler")
     cmd = [str(SNAKEMAKE), "--cores", "2", "--config", "targets=config/kepler_examples.csv", f"results={results}"]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=1200)

@@ -266,7 +266,7 @@ def test_frequency_mask_excludes_one_resolution_element_around_each_frequency(ke
 @pytest.mark.realdata
 def test_kic9651065_is_a_binary_at_its_published_period():
     # Murphy et al. 2018 (PM V): P = 272.43 +- 0.30 d, a1 sin i / c = 184.6 s, e = 0.467.
-    time, flux = load_magnitude_lightcurve("kic9651065_lc.txt")
+    time, flux = load_magnitude_lightcurve("kic9651065_lc.txt.xz")
     freqs = published_modes("kic9651065_metadata.csv")[:, 0]
     delays = timedelays.measure_time_delays(time, flux, freqs, segment_length=SEG)
     row = detection.classify(delays, target="KIC 9651065")

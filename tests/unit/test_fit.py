@@ -32,7 +32,7 @@ from phasemod.validation.scoring import pull
 #: the survey's primary mass [Msun] (config schema default)
 M1 = defaults()["m1"]
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
+DATA = Path(__file__).resolve().parents[2] / "data" / "examples"
 
 
 
@@ -304,9 +304,7 @@ def test_end_to_end_from_a_simulated_light_curve():
 # --------------------------------------------------------------------------
 @pytest.mark.realdata
 def test_kic9651065_orbit_matches_murphy_2018():
-    path = DATA / "kic9651065_lc.txt"
-    if not path.exists():
-        pytest.skip(f"real data not available: {path}")
+    path = DATA / "kic9651065_lc.txt.xz"
 
     raw = np.loadtxt(path)
     time, flux = raw[:, 0], -1e3 * (raw[:, 1] - np.median(raw[:, 1]))

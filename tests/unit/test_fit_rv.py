@@ -39,7 +39,7 @@ from phasemod.timedelays.hound import star_time_delays
 #: the survey's primary mass [Msun] (config schema default)
 M1 = defaults()["m1"]
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
+DATA = Path(__file__).resolve().parents[2] / "data" / "examples"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
 
 #: the short binary of the tests: KIC 6780873-like (P = 9.15 d, a1 sin i / c = 16.3 s)
@@ -184,9 +184,7 @@ TABLE3_PMRV = {"porb": (9.1547, 0.0003, 0.0003), "asini": (16.278, 0.045, 0.042)
 
 @pytest.fixture(scope="module")
 def kic6780873():
-    lc_path, rv_path = DATA / "kic6780873_lc.txt", DATA / "kic6780873_JDrv.txt"
-    if not lc_path.exists():
-        pytest.skip(f"real data not available: {lc_path}")
+    lc_path, rv_path = DATA / "kic6780873_lc.txt.xz", DATA / "kic6780873_JDrv.txt"
     lc = read_lightcurve(lc_path)
     _, delays, _ = star_time_delays(lc["time"], lc["flux"], {"frequencies": {"max_modes": 2}})
     return delays, read_rv(rv_path)
@@ -226,7 +224,7 @@ def test_kic6780873_pm_rv(kic6780873):
     assert s["porb_err_minus"] + s["porb_err_plus"] < 0.038 / 5
 
 
-@pytest.mark.xfail(strict=True, reason="the RVs in ../shared/data do not support the paper's PM+RV precision: "
+@pytest.mark.xfail(strict=True, reason="the RVs in data/examples do not support the paper's PM+RV precision: "
                    "see test_published_kic6780873_orbit_does_not_fit_these_rvs and docs/rv_pb2.md")
 def test_kic6780873_table3_to_the_letter(kic6780873):
     delays, rv = kic6780873

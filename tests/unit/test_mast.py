@@ -33,8 +33,7 @@ from phasemod.io.mast import (  # noqa: E402
     target_url,
 )
 
-SHARED_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
-LEGACY_FITS = SHARED_DATA / "kepler" / "kplr000757076-2009166043257_llc.fits"
+LEGACY_FITS = Path(__file__).resolve().parents[2] / "data" / "examples" / "kplr000757076-2009166043257_llc.fits"
 
 KIC = 9651065  # three quarters
 KIC_MANY = 6780873  # eight quarters, for the concurrency test
@@ -149,8 +148,6 @@ def test_check_kepler_fits_names_the_problem(tmp_path, llc):
 
 @pytest.mark.realdata
 def test_legacy_layout_accepted():
-    if not LEGACY_FITS.exists():
-        pytest.skip(f"shared Kepler data not found at {LEGACY_FITS}")
     assert check_kepler_fits(LEGACY_FITS) == "legacy"
 
 
@@ -337,8 +334,6 @@ def test_parallel_transfers_are_bounded(mirror, mirror_files, tmp_path, workers)
 
 def test_cached_legacy_file_is_accepted(mirror, tmp_path):
     """A mirror holding a real 2010 legacy-layout file: downloaded and kept."""
-    if not LEGACY_FITS.exists():
-        pytest.skip(f"shared Kepler data not found at {LEGACY_FITS}")
     root = tmp_path / "legacy_mirror"
     star = root / "0007" / "000757076"
     star.mkdir(parents=True)

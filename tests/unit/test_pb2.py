@@ -26,7 +26,7 @@ from phasemod.timedelays.hound import star_time_delays
 #: the survey's primary mass [Msun] (config schema default)
 M1 = defaults()["m1"]
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
+DATA = Path(__file__).resolve().parents[2] / "data" / "examples"
 FAST = dict(n_chains=4, n_steps=1000, n_burn=1000, max_steps=4000, ess_target=200)
 
 
@@ -127,9 +127,7 @@ TABLE4 = {"porb": (15.33619, 0.00004), "asini": (45.02, 0.02), "asini2": (43.22,
 
 @pytest.fixture(scope="module")
 def kic10080943():
-    lc_path = DATA / "kic10080943_lc.txt"
-    if not lc_path.exists():
-        pytest.skip(f"real data not available: {lc_path}")
+    lc_path = DATA / "kic10080943_lc.txt.xz"
     lc = read_lightcurve(lc_path)
     # blind, as in the survey: 10-d segments first; the 15.3-d orbit is found in short segments from the
     # sign-blind combination of the modes (the weighted mean of two pulsators in antiphase cancels)

@@ -9,7 +9,7 @@ from phasemod.constants import BKJD_TO_CATALOGUE
 from phasemod.io.canonical import LightCurveError
 from phasemod.io.rv import RVError, make_rv_table, read_rv
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "kepler"
+DATA = Path(__file__).resolve().parents[2] / "data" / "examples"
 
 
 def write(tmp_path, text, name="star_rv.txt"):
@@ -79,8 +79,6 @@ def test_make_rv_table_checks_arrays():
 
 def test_real_rv_files():
     path = DATA / "kic6780873_JDrv.txt"
-    if not path.exists():
-        pytest.skip(f"real data not available: {path}")
     df = read_rv(path)
     assert len(df) == 9 and df["time"].iloc[0] == 56526.8571 and df["rv"].iloc[0] == 8.9
     assert df["rv_err"].between(0.1, 0.5).all()

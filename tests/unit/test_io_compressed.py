@@ -1,0 +1,58 @@
+"""Compressed text inputs (gzip, xz, bzip2) read exactly as the plain file, and bad ones fail clearly."""
+
+import bz2
+import gzip
+import lzma
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from phasemod.io import IngestError, read_lightcurve
+from phasemod.io.compressed import compression_of, read_text_bytes
+from phasemod.io.rv import RVError, read_rv
+from phasemod.simulate import simulate_star
+
+
+@pytest.fixture(scope="module")
+def text_lightcurve(tmp_path_factory):
+    lc, _ = simulate_star(dict(modes=[(15.0, 2.0, 0.3)], noise_mmag=0.2, quarters="1-3"), seed=4, target="gz")
+    path = tmp_path_factory.mktemp("lc") / "star.txt"
+    np.savetxt(path, np.column_stack([lc["time"], 1 + 1e-3 * lc["flux"]]), fmt="%.9f")
+    return path
+
+
+@pytest.mark.parametrize("name, module", [("gzip", gzip), ("xz", lzma), ("bzip2", bz2)])
+def test_compressed_light_curves_read_as_the_plain_file(text_lightcurve, tmp_path, name, module):
+    packed = tmp_path / "star.dat"  # the name says nothing: the first bytes tell
+    packed.write_bytes(module.compress(text_lightcurve.read_bytes()))
+    assert compression_of(packed.read_bytes()[:6]) == name
+    plain, got = read_lightcurve(text_lightcurve), read_lightcurve(packed)
+    pd.testing.assert_frame_equal(plain.reset_index(drop=True), got.reset_index(drop=True))
+
+
+def test_compressed_rv_file(tmp_path):
+    rows = "55000.1 12.5 0.4\n55003.7 -8.1 0.5\n55010.2 3.3 0.4\n"
+    (tmp_path / "rv.txt").write_text(rows)
+    (tmp_path / "rv.txt.gz").write_bytes(gzip.compress(rows.encode()))
+    pd.testing.assert_frame_equal(read_rv(tmp_path / "rv.txt")[["time", "rv", "rv_err"]],
+                                  read_rv(tmp_path / "rv.txt.gz")[["time", "rv", "rv_err"]])
+
+
+def test_a_truncated_compressed_file_is_a_clear_error(text_lightcurve, tmp_path):
+    packed = lzma.compress(text_lightcurve.read_bytes())
+    bad = tmp_path / "star.txt.xz"
+    bad.write_bytes(packed[: len(packed) // 2])
+    with pytest.raises(IngestError, match="corrupt or truncated xz"):
+        read_lightcurve(bad)
+    (tmp_path / "rv.txt.xz").write_bytes(packed[:40])
+    with pytest.raises(RVError, match="cannot read"):
+        read_rv(tmp_path / "rv.txt.xz")
+
+
+def test_decompression_is_capped(tmp_path):
+    bomb = tmp_path / "bomb.txt.gz"
+    bomb.write_bytes(gzip.compress(b"0" * 1_000_000))  # 1 MB from ~1 kB
+    assert len(read_text_bytes(bomb)) == 1_000_000
+    with pytest.raises(ValueError, match="more than 1000 bytes"):
+        read_text_bytes(bomb, limit=1000)
