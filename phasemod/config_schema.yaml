@@ -22,8 +22,10 @@ properties:
   batch_size:
     type: integer
     minimum: 1
-    default: 10
-    description: Targets per batch job; one Python process handles a whole batch per stage.
+    default: 50
+    description: >-
+      Targets per batch job; one Python process handles a whole batch per stage. Each job costs ~3 s of
+      start-up: 9 per cent overhead at 50, 27 per cent at 10 (docs/performance).
   m1:
     type: number
     exclusiveMinimum: 0

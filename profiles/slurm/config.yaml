@@ -25,9 +25,12 @@ default-resources:
 # Measured (Snakemake benchmarks, max RSS and wall time per batch job): the
 # 7-hare default survey in one batch, <= 370 MB and <= 7 s per stage up to
 # timedelays; the SLURM test's batches (2 targets x 3 quarters) <= 350 MB,
-# detect 5-14 s.  Memory and time grow with batch_size and quarters: the
-# limits below leave a wide margin for 10 full-Kepler targets, slow nodes and
-# MAST downloads.  Check {results}/benchmarks/ after a first run and adjust.
+# detect 5-14 s; the 2000-star benchmark at the default batch_size of 50
+# full-Kepler targets: largest batch job 716 MB, ~4.2 s of job time per star
+# over all stages (docs/performance).  Memory and time grow with batch_size and
+# quarters: the limits below leave a wide margin for 50 full-Kepler targets,
+# slow nodes and MAST downloads.  Check {results}/benchmarks/ after a first
+# run and adjust.
 set-resources:
   ingest:
     mem_mb: 2000
@@ -57,8 +60,8 @@ set-resources:
 # One SLURM job per `group-components` batches: the per-batch stages of a
 # batch run one after the other inside one job (one queue wait, not five), and
 # that many batches run side by side in it (cpus_per_task and mem_mb add up,
-# runtimes add up over the stages).  2000 targets, batch_size 10, 5 batches
-# per job: 40 jobs of 5 CPUs, plus one catalogue job.  `--cores N` on the
+# runtimes add up over the stages).  2000 targets, batch_size 50, 5 batches
+# per job: 8 jobs of 5 CPUs, plus one catalogue job.  `--cores N` on the
 # command line caps a job at N CPUs (batches beyond N then run in series inside
 # it, with a longer runtime request).  The catalogue joins every batch and
 # stays out of the group.
