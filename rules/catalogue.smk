@@ -1,3 +1,7 @@
+# The catalogue rule's outputs are update(): Snakemake neither deletes them
+# before the job nor after a failure (it restores its backup), and the script
+# writes them all or nothing, so a failing rerun keeps the previous good
+# catalogue (README "Restart after a crash or kill").
 rule catalogue:
     input:
         status=batch_files("status_fit"),
@@ -10,17 +14,19 @@ rule catalogue:
         completeness=batch_files("completeness"),
         injections=batch_files("injections"),
     output:
-        targets=f"{RESULTS}/catalogue/targets.parquet",
-        candidates=f"{RESULTS}/catalogue/candidates.parquet",
-        frequencies=f"{RESULTS}/catalogue/frequencies.parquet",
-        timedelays=f"{RESULTS}/catalogue/timedelays.parquet",
-        detection_limits=f"{RESULTS}/catalogue/detection_limits.parquet",
-        completeness=f"{RESULTS}/catalogue/completeness.parquet",
-        injections=f"{RESULTS}/catalogue/injections.parquet",
-        figure=report(
-            f"{RESULTS}/figures/survey_limits.png",
-            caption="../report/survey.rst",
-            category="Survey",
+        targets=update(f"{RESULTS}/catalogue/targets.parquet"),
+        candidates=update(f"{RESULTS}/catalogue/candidates.parquet"),
+        frequencies=update(f"{RESULTS}/catalogue/frequencies.parquet"),
+        timedelays=update(f"{RESULTS}/catalogue/timedelays.parquet"),
+        detection_limits=update(f"{RESULTS}/catalogue/detection_limits.parquet"),
+        completeness=update(f"{RESULTS}/catalogue/completeness.parquet"),
+        injections=update(f"{RESULTS}/catalogue/injections.parquet"),
+        figure=update(
+            report(
+                f"{RESULTS}/figures/survey_limits.png",
+                caption="../report/survey.rst",
+                category="Survey",
+            )
         ),
     log:
         f"{RESULTS}/logs/catalogue.log",

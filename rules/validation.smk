@@ -23,5 +23,6 @@ if config.get("validation"):
             results=RESULTS,
             python=sys.executable,  # the interpreter running Snakemake, which has phasemod
         shell:
-            "{params.python} -m phasemod.validation --targets {input.targets} --results {params.results}"
-            " --report {output.report} --figures {params.figures} > {log} 2>&1"
+            # every value quoted: paths with spaces work, and a config value never runs as a command
+            "{params.python:q} -m phasemod.validation --targets {input.targets:q} --results {params.results:q}"
+            " --report {output.report:q} --figures {params.figures:q} > {log:q} 2>&1"

@@ -12,6 +12,7 @@ period grid), ``completeness.parquet``, ``frequencies.parquet`` and
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import astropy.units as u
@@ -23,7 +24,8 @@ from astropy.table import Table
 from phasemod.detection.completeness import COMPLETENESS_COLUMNS
 from phasemod.detection.injection import INJECTION_COLUMNS
 from phasemod.detection.limits import LIMIT_COLUMNS
-from phasemod.tables import METADATA_KEY, target_row
+from phasemod.survey import plots
+from phasemod.tables import METADATA_KEY, target_row, write_table
 
 TARGET_COLUMNS = {
     "target": ("", "target id"),
@@ -204,6 +206,50 @@ def gather(tables: dict) -> dict:
         "candidates": (stacked["candidates"], CANDIDATE_COLUMNS),
         "injections": (stacked["injections"], INJECTION_COLUMNS),
     }
+
+
+def write_catalogues(tables: dict, paths: dict, provenance: dict, figure=None) -> None:
+    """Write every catalogue of :func:`gather` (and the survey-limits figure), all or nothing.
+
+    Everything is first written to temporary files beside its destination;
+    only when all of them are complete are they renamed into place (each
+    rename is atomic).  A failure on the way (a full disk, a figure that
+    cannot be drawn) leaves the previous catalogues as they were, and no
+    temporary file behind.
+
+    Parameters
+    ----------
+    tables : dict
+        ``{name: (DataFrame, column metadata)}`` from :func:`gather`.
+    paths : dict
+        ``{name: destination}`` for every name of ``tables``.
+    provenance : dict
+        Stored in every table (:func:`phasemod.tables.write_table`).
+    figure : path, optional
+        Destination of :func:`phasemod.survey.plots.plot_survey_limits` of
+        the ``detection_limits`` table (drawn even when it is empty).
+    """
+    staged = []
+
+    def temporary(final):
+        final = Path(final)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        # keep the suffix: matplotlib picks the format from it
+        tmp = final.with_name(f".{final.stem}.{os.getpid()}.new{final.suffix}")
+        staged.append((tmp, final))
+        return tmp
+
+    try:
+        for name, (frame, columns) in tables.items():
+            write_table(frame, temporary(paths[name]), provenance, columns)
+        if figure is not None:
+            plots.plot_survey_limits(tables["detection_limits"][0], temporary(figure))
+    except BaseException:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, final in staged:
+        os.replace(tmp, final)
 
 
 def export_table(parquet_path, out_path, format=None):

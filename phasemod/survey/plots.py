@@ -167,7 +167,8 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
     Parameters
     ----------
     limits : pandas.DataFrame
-        :data:`phasemod.detection.limits.LIMIT_COLUMNS` rows of many targets.
+        :data:`phasemod.detection.limits.LIMIT_COLUMNS` rows of many targets;
+        may be empty (every target failed or was unsuitable).
     path : str or Path
     title : str, optional
 
@@ -176,19 +177,28 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
     matplotlib.figure.Figure
         One thin line per target (gid ``"target:<id>"``), the median line
         (gid ``"median"``, per period over the targets with a finite limit)
-        and the 16-84 per cent band (gid ``"band"``), in M_Jup.
+        and the 16-84 per cent band (gid ``"band"``), in M_Jup.  With no
+        finite limit at all, empty axes and a note (gid ``"note"``) saying
+        so: the survey's catalogues are written all the same.
     """
-    if limits.empty:
-        raise ValueError("plot_survey_limits: the limits table is empty")
     fig = _figure((6.5, 4.5))
     ax = fig.add_subplot()
     _mass_axes(ax)
+    ax.set_title(title or "survey detection limits ($\\sin i$ = 1)", fontsize=9)
+    has = {"target", "porb", "m2_limit"} <= set(limits.columns)
+    mj = limits.assign(mjup=limits["m2_limit"] / MJUP_IN_MSUN) if has else pd.DataFrame()
+    mj = mj[np.isfinite(mj["mjup"])] if len(mj) else mj
+    if not len(mj):
+        n = limits["target"].nunique() if "target" in limits else 0
+        ax.text(0.5, 0.5, f"no finite detection limit in {n} targets" if n else
+                "no detection limits: no target reached the detection stage",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9, gid="note")
+        _save(fig, path)
+        return fig
     for target, rows in limits.groupby("target", sort=True):
         rows = rows.sort_values("porb")
         x, y = _finite(rows["porb"], rows["m2_limit"] / MJUP_IN_MSUN)
         ax.plot(x, y, "-", color="C0", lw=0.6, alpha=0.35, gid=f"target:{target}")
-    mj = limits.assign(mjup=limits["m2_limit"] / MJUP_IN_MSUN)
-    mj = mj[np.isfinite(mj["mjup"])]
     stats = mj.groupby("porb")["mjup"].quantile([0.16, 0.5, 0.84]).unstack()
     ax.fill_between(
         stats.index, stats[0.16], stats[0.84], color="C0", alpha=0.25, gid="band", label="16-84 per cent"
@@ -201,7 +211,6 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
         gid="median",
         label=f"median of {limits['target'].nunique()} targets",
     )
-    ax.set_title(title or "survey detection limits ($\\sin i$ = 1)", fontsize=9)
     ax.legend(fontsize=8, loc="upper right")
     _save(fig, path)
     return fig

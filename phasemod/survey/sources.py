@@ -6,20 +6,57 @@ from disk, ``mast`` rows downloaded from the archive (cached) and read.
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from phasemod.io import read_lightcurve
 from phasemod.io.mast import download_kepler_lightcurves
 from phasemod.simulate.lightcurve import simulate_star
+from phasemod.survey.targets import BOOLEAN_COLUMNS, NUMERIC_COLUMNS, TEXT_COLUMNS, check_target_id
 
-__all__ = ["SOURCES", "RV_COLUMNS", "load_target"]
+__all__ = ["SOURCES", "RV_COLUMNS", "load_target", "simulator_spec"]
 
 SOURCES = ("simulate", "file", "mast")
 
 RV_COLUMNS = ["component", "time", "rv", "rv_err"]
 
-# Targets-table columns that are not the simulator's StarSpec fields.
-_NOT_SPEC = ("target", "source", "path", "kic", "rv_path", "rv2_path")
+
+def _empty(value) -> bool:
+    """An empty cell: None, NaN or blank text (never the text "NA" or "None")."""
+    if value is None:
+        return True
+    if isinstance(value, str):
+        return not value.strip()
+    return isinstance(value, (float, np.floating)) and np.isnan(value)
+
+
+def _typed(name, value):
+    """A simulator column as a number or a bool where the StarSpec field is one (text from a CSV, or a number)."""
+    if not isinstance(value, str):
+        return value
+    text = value.strip()
+    if name in NUMERIC_COLUMNS:
+        try:
+            return int(text)
+        except ValueError:
+            return float(text)
+    if name in BOOLEAN_COLUMNS and text.lower() in ("true", "yes", "1", "false", "no", "0"):
+        return text.lower() in ("true", "yes", "1")
+    return text
+
+
+def simulator_spec(row: dict, defaults: dict | None = None) -> dict:
+    """The simulator's parameters (:class:`phasemod.simulate.StarSpec` fields) of one ``simulate`` row.
+
+    Columns of the other sources (``path``, ``kic``, ``time_format``,
+    ``flux_type``, ...: :data:`phasemod.survey.targets.TEXT_COLUMNS`) are
+    not the simulator's; empty cells are not given, so they take
+    ``defaults`` (``simulate.defaults`` of the config) and then the
+    simulator's own defaults.  Numbers given as text (a row that did not go
+    through :func:`phasemod.survey.targets.read_targets`) become numbers.
+    """
+    given = {k: _typed(k, v) for k, v in row.items() if k not in TEXT_COLUMNS and not _empty(v)}
+    return {**(defaults or {}), **given}
 
 
 def _no_rvs() -> pd.DataFrame:
@@ -48,9 +85,8 @@ def load_target(row: dict, config: dict):
     """
     source = str(row.get("source", "")).strip()
     if source == "simulate":
-        spec = {k: v for k, v in row.items() if k not in _NOT_SPEC}
-        spec = {**config["simulate"]["defaults"], **spec}
-        lc, truth = simulate_star(spec, seed=int(config["seed"]), target=str(row["target"]))
+        spec = simulator_spec(row, config["simulate"]["defaults"])
+        lc, truth = simulate_star(spec, seed=int(config["seed"]), target=check_target_id(row["target"]))
         rvs = [truth[f"rv{k}"].assign(component=k) for k in (1, 2) if truth.get(f"rv{k}") is not None]
         return lc, pd.concat(rvs, ignore_index=True)[RV_COLUMNS] if rvs else _no_rvs()
     # Per-target overrides of the text format detection (README "Targets table").
@@ -60,6 +96,14 @@ def load_target(row: dict, config: dict):
     if source == "mast":
         mast = dict(config["mast"])
         cache_dir = mast.pop("cache_dir")
-        got = download_kepler_lightcurves(int(row["kic"]), cache_dir, **mast)
+        got = download_kepler_lightcurves(_kic(row.get("kic")), cache_dir, **mast)
         return read_lightcurve(list(got.paths), **config["ingest"]), _no_rvs()
     raise ValueError(f"unknown source {source!r} (expected {', '.join(SOURCES)})")
+
+
+def _kic(value) -> int:
+    """The Kepler ID of a ``mast`` row: a whole number (``"9651065"``; ``9651065.0`` as pandas writes it)."""
+    number = float(str(value).strip()) if not _empty(value) else np.nan
+    if not (np.isfinite(number) and number.is_integer() and number > 0):
+        raise ValueError(f"mast row: `kic` must be a positive whole number, got {value!r}")
+    return int(number)

@@ -13,6 +13,7 @@ any subset of the settings may be given.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,7 @@ from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.survey import plots
 from phasemod.survey.batch import Unsuitable, log, run_stage
 from phasemod.survey.sources import RV_COLUMNS, load_target
+from phasemod.survey.targets import check_target_id
 from phasemod.tables import target_row
 from phasemod.timedelays.hound import NoModes, find_modes, target_time_delays
 
@@ -65,6 +67,7 @@ def ingest_batch(targets: pd.DataFrame, config: dict):
     rvs = {}
 
     def one(target):
+        check_target_id(target)  # ids name files downstream; a caller may not have used read_targets
         lc, rv = load_target(rows[target], config)
         validate_lightcurve(lc, target)
         rvs[target] = rv
@@ -242,11 +245,12 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
     outdir.mkdir(parents=True, exist_ok=True)
 
     def one(target):
+        name = check_target_id(target)  # never a path from an unchecked id
         lim = _rows(limits, target)
-        plots.plot_detection_limit(lim, outdir / f"{target}_limits.png", target=target)
+        plots.plot_detection_limit(lim, outdir / f"{name}_limits.png", target=target)
         c = _rows(cells, target) if len(cells) else cells
         if len(c):
-            plots.plot_completeness(c, outdir / f"{target}_completeness.png", target=target, limits=lim)
+            plots.plot_completeness(c, outdir / f"{name}_completeness.png", target=target, limits=lim)
 
     _, status = run_stage(sorted(set(limits["target"])) if len(limits) else [], "figures", one)
     return status
@@ -261,6 +265,10 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     others keep their status.  A fit that raises makes the target ``failed``
     with the reason; a fit that does not converge is kept and flagged
     (``converged = False`` and the sampler's message in ``fit_message``).
+    A fitted orbit is never lost to a file: when its chains or its figure
+    cannot be written (full or read-only disk, an id that is not a valid file
+    name, :func:`phasemod.survey.targets.check_target_id`), the candidate row
+    is kept and ``fit_message`` says what was not written and why.
     Which fit (PB1 or PB2, with or without RVs) is the policy of
     :mod:`phasemod.fitting.choose`.
 
@@ -277,8 +285,7 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     figures_dir : path, optional
         Where each fit's orbit figure goes (``{target}_orbit.png``: delays and
         measured or predicted RVs against time and orbital phase,
-        :func:`phasemod.survey.plots.plot_orbit_rv`).  A figure that fails is
-        logged and does not fail the fit.
+        :func:`phasemod.survey.plots.plot_orbit_rv`).
     rv_paths : dict, optional
         ``{target: {"rv_path": path or None, "rv2_path": path or None}}``
         (:func:`phasemod.survey.targets.rv_paths`).
@@ -300,7 +307,10 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     pulsators = pulsators or {}
     for folder in (chains_dir, figures_dir):
         if folder is not None:
-            Path(folder).mkdir(parents=True, exist_ok=True)
+            try:  # the workflow's directory() outputs exist even without a binary
+                Path(folder).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:  # each file that cannot be written says so in its fit_message
+                log.warning("fit: cannot create %s (%s)", folder, exc)
     to_fit = status.loc[status["status"].isin(wanted), "target"]
 
     def _rv(target, component):
@@ -317,13 +327,15 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
         choice = fit_target(d, opts, seed=int(config["seed"]), target=target, m1=_mass(m1, target, config),
                             rv1=_rv(target, 1), rv2=_rv(target, 2), pulsators=pulsators.get(target))
         result, assignment = choice.result, choice.assignment
+        notes = [choice.note] if choice.note else []
         if chains_dir is not None:
-            save_chains(result, Path(chains_dir) / f"{target}.npz")
+            notes.append(_written("chains", target, chains_dir, ".npz", lambda path: save_chains(result, path)))
         if figures_dir is not None:
-            _orbit_figure(result, Path(figures_dir) / f"{target}_orbit.png", target)
+            notes.append(_written("orbit figure", target, figures_dir, "_orbit.png",
+                                  lambda path: plots.plot_orbit_rv(result, path, title=target)))
         row = result.row()
-        if choice.note:
-            row["fit_message"] = f"{row['fit_message']}; {choice.note}"
+        for note in filter(None, notes):
+            row["fit_message"] = f"{row['fit_message']}; {note}"
         det = target_row(detections, target)
         row.update(snr=det.get("snr", np.nan), detection=status.loc[status["target"] == target, "status"].iloc[0])
         row.setdefault("pulsators", 1)
@@ -343,9 +355,33 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
     return _stack(results), status
 
 
-def _orbit_figure(result, path, target):
-    """Draw the orbit figure of a fit; a plotting error is logged, never fatal to the fit."""
+def _written(what: str, target: str, folder, suffix: str, write) -> str:
+    """Write ``folder/{target}{suffix}`` with ``write(path)``, atomically; a failure becomes a note.
+
+    The file is written under a temporary name and renamed, so a failure
+    never leaves a half-written file under the final name.  A failure
+    (full or read-only disk, a name the file system refuses, an invalid id)
+    is logged and returned as a note for ``fit_message``, never raised: the
+    fit itself succeeded and must not lose its candidate row.
+
+    Returns
+    -------
+    str
+        ``""`` when written, else what was not written and why.
+    """
+    tmp = None
     try:
-        plots.plot_orbit_rv(result, path, title=target)
-    except Exception as exc:  # noqa: BLE001 - a figure must not cost the catalogue row
-        log.warning("%s: orbit figure not drawn (%s: %s)", target, type(exc).__name__, exc)
+        final = Path(folder) / f"{check_target_id(target)}{suffix}"
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_name(f".{final.stem}.tmp{final.suffix}")  # same suffix: numpy and matplotlib go by it
+        write(tmp)
+        os.replace(tmp, final)
+    except Exception as exc:  # noqa: BLE001 - a file must not cost the detection
+        if tmp is not None:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+        log.warning("%s: %s not written (%s: %s)", target, what, type(exc).__name__, exc)
+        return f"{what} not written ({type(exc).__name__}: {exc})"
+    return ""

@@ -107,5 +107,15 @@ def test_ambiguous_or_empty_tables_are_errors(survey, tmp_path):
         plots.plot_detection_limit(lims, tmp_path / "x.png")
     with pytest.raises(ValueError, match="no rows"):
         plots.plot_detection_limit(lims, tmp_path / "x.png", target="nope")
-    with pytest.raises(ValueError, match="empty"):
-        plots.plot_survey_limits(lims.iloc[:0], tmp_path / "y.png")
+
+
+@pytest.mark.parametrize("case", ["no limits at all", "no column at all", "only infinite limits"])
+def test_a_survey_without_detection_limits_still_gets_its_figure(survey, tmp_path, case):
+    """Every target failed or was unsuitable: the figure (and so the catalogue rule) must not raise."""
+    lims, _ = survey
+    table = {"no limits at all": lims.iloc[:0],
+             "no column at all": pd.DataFrame({"target": pd.Series(dtype=str)}),  # what gather() stacks from nothing
+             "only infinite limits": lims.assign(m2_limit=np.inf)}[case]
+    fig = plots.plot_survey_limits(table, tmp_path / "survey.png")
+    assert (tmp_path / "survey.png").stat().st_size > 0
+    assert "no" in line(fig, "note").get_text() and "detection limit" in line(fig, "note").get_text()

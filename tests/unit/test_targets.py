@@ -1,10 +1,16 @@
 """The targets table: read once, checked once, and the per-target values the stages take from it."""
 
+import numpy as np
+import pandas as pd
 import pytest
 
+from phasemod.config import settings
+from phasemod.survey import stages
+from phasemod.survey.sources import load_target, simulator_spec
 from phasemod.survey.targets import (
     TargetsError,
     batch_rv_files,
+    check_target_id,
     batch_slice,
     n_batches,
     observed_pulsators,
@@ -58,3 +64,105 @@ def test_rv_files_blank_and_missing_paths(tmp_path):
     assert paths["b"]["rv_path"] is None
     # the fit rule lists only files that exist; a missing one fails its own target in the fit stage
     assert batch_rv_files(table, "0000", 10) == [str(rv)]
+
+
+# --------------------------------------------------------------------------
+# Target ids name files: validated once, where the table is read (issue 20)
+# --------------------------------------------------------------------------
+HOSTILE_IDS = ["../../../../escape_rel", "/tmp/escape_abs", "./x", "a/b", "a\\b", "..", ".hidden", "-rf",
+               "a..b", "x" * 101, "a b", "HD#123", "tab\tid", "é"]
+
+
+@pytest.mark.parametrize("bad", HOSTILE_IDS)
+def test_ids_that_could_escape_or_collide_are_refused_naming_the_row(tmp_path, bad):
+    """An id that would write outside the results (or over another target's files) stops the survey at once."""
+    path = tmp_path / "targets.csv"
+    pd.DataFrame({"target": ["fine", bad], "source": "simulate"}).to_csv(path, index=False)
+    with pytest.raises(TargetsError, match="row 2") as err:
+        read_targets(path)
+    assert repr(bad) in str(err.value)  # the id as written, never cut at a `#`
+    with pytest.raises(TargetsError, match="invalid target id"):
+        check_target_id(bad)
+
+
+def test_x_and_dot_slash_x_or_ids_equal_but_for_case_never_both_pass(tmp_path):
+    with pytest.raises(TargetsError, match="row 2"):
+        read_targets(_write(tmp_path, "target,source\nx,simulate\n./x,simulate\n"))
+    # KIC1.npz and kic1.npz are one file on a case-insensitive disk (macOS, Windows shares)
+    with pytest.raises(TargetsError, match="differ only in case.*'KIC1', 'kic1'"):
+        read_targets(_write(tmp_path, "target,source\nKIC1,simulate\nkic1,simulate\n"))
+
+
+def test_ordinary_catalogue_names_pass():
+    for good in ["KIC9651065", "kplr000757076", "HD_123", "2MASS_J1234+5678-9", "V1.2", "007", "NA", "x" * 100]:
+        assert check_target_id(good) == good
+
+
+def test_stage_functions_refuse_unchecked_ids_from_python(tmp_path):
+    """A library caller who skips read_targets still cannot write outside the output folder."""
+    rows = pd.DataFrame({"target": ["../escape", "ok"], "source": "simulate", "quarters": "1", "n_modes": 3})
+    _, _, status = stages.ingest_batch(rows, {"seed": 1})
+    st = status.set_index("target")
+    assert st.loc["../escape", "status"] == "failed" and "invalid target id" in st.loc["../escape", "reason"]
+    assert st.loc["ok", "status"] == "ok", st.loc["ok", "reason"]
+    out = tmp_path / "figures" / "0000"
+    limits = pd.DataFrame({"target": ["../escape"], "porb": [10.0], "asini_limit": [1.0], "m2_limit": [0.01]})
+    figs = stages.figures_batch(limits, pd.DataFrame(), out)
+    assert figs["status"].iloc[0] == "failed" and "invalid target id" in figs["reason"].iloc[0]
+    assert not list(tmp_path.rglob("*.png")) and not (tmp_path / "figures" / "escape_limits.png").exists()
+
+
+# --------------------------------------------------------------------------
+# The table is data: no comment character, no NA guessing (issue 20)
+# --------------------------------------------------------------------------
+def test_hash_in_a_path_and_na_like_ids_are_kept_as_written(tmp_path):
+    table = read_targets(_write(tmp_path, "target,source,path\nrun2,file,/data/run#2/lc.txt\n"
+                                          "NA,simulate,\nNone,simulate,\nnull,simulate,\nnan,simulate,\n"))
+    assert list(table["target"]) == ["run2", "NA", "None", "null", "nan"]  # not NaN, not "duplicates"
+    assert table["path"].iloc[0] == "/data/run#2/lc.txt"  # not cut at the `#`
+    assert table["path"].iloc[1] == "" and table["source"].iloc[1] == "simulate"
+
+
+def test_only_comment_lines_above_the_header_are_skipped(tmp_path):
+    doc = "# what this table is\n#   and where it comes from\n"
+    table = read_targets(_write(tmp_path, doc + "target,source\na,simulate\n"))
+    assert list(table.columns) == ["target", "source"] and list(table["target"]) == ["a"]
+    # below the header a `#` line is a row like any other (here an invalid id, reported, not dropped)
+    with pytest.raises(TargetsError, match="row 2.*'#b'"):
+        read_targets(_write(tmp_path, doc + "target,source\na,simulate\n#b,simulate\n"))
+
+
+def test_numbers_are_parsed_explicitly_and_bad_numbers_name_the_row(tmp_path):
+    table = read_targets(_write(tmp_path, "target,source,porb,m1,pulsators,gaps,kic,quarters\n"
+                                          "a,simulate,100,2.1,2,False,007,1-4\nb,simulate,,,1,,,\n"))
+    assert table["porb"].iloc[0] == 100 and np.isnan(table["porb"].iloc[1])
+    assert table["m1"].iloc[0] == 2.1 and list(table["pulsators"]) == [2, 1]
+    assert table["gaps"].iloc[0] is False and table["gaps"].iloc[1] is None  # "False" would be truthy text
+    assert table["kic"].iloc[0] == "007" and table["quarters"].iloc[0] == "1-4"  # text stays text
+    with pytest.raises(TargetsError, match="row 2 \\(target 'b'\\): `porb` = 'ten' is not a number"):
+        read_targets(_write(tmp_path, "target,source,porb\na,simulate,10\nb,simulate,ten\n"))
+
+
+# --------------------------------------------------------------------------
+# Mixed tables: columns of other sources never reach the simulator (issue 20)
+# --------------------------------------------------------------------------
+def test_simulated_rows_of_a_table_with_file_columns_are_simulated(tmp_path):
+    """`time_format`/`flux_type` belong to `file` rows; a `simulate` row in the same table must still run."""
+    table = read_targets(_write(tmp_path, "target,source,path,time_format,flux_type,quarters,porb,asini,n_modes\n"
+                                          "sim,simulate,,,,1,50,30,3\n"
+                                          "obs,file,nowhere.txt,bkjd,mag,,,,\n"))
+    _, _, status = stages.ingest_batch(table, {"seed": 1})
+    st = status.set_index("target")
+    assert st.loc["sim", "status"] == "ok", st.loc["sim", "reason"]
+    assert st.loc["obs", "status"] == "failed" and "nowhere.txt" in st.loc["obs", "reason"]
+
+
+def test_an_empty_cell_is_not_given_and_takes_the_config_default(tmp_path):
+    table = read_targets(_write(tmp_path, "target,source,quarters,noise_mmag,n_modes\nsim,simulate,1,,3\n"))
+    config = settings({"seed": 1, "simulate": {"defaults": {"noise_mmag": 0.7}}})
+    lc, _ = load_target(table.to_dict("records")[0], config)
+    assert np.allclose(lc["flux_err"], 0.7)  # the config's default, not the simulator's 0.2
+    # numbers written as text (a row built in Python) reach the simulator as numbers
+    spec = simulator_spec({"target": "s", "source": "simulate", "porb": "50", "n_modes": "3", "gaps": "no",
+                           "time_format": "", "kic": "123"})
+    assert spec == {"porb": 50, "n_modes": 3, "gaps": False}
