@@ -117,22 +117,42 @@ properties:
         type: number
         exclusiveMinimum: 0
         default: 60.0
-        description: Timeout of one network read [s].
+        description: Timeout of one network read [s] (each wait for data; deadline bounds the whole request).
+      deadline:
+        type: number
+        exclusiveMinimum: 0
+        default: 600.0
+        description: Overall limit of one request, connection to last byte [s]; a response still arriving is cut off (and retried). 600 s lets a 30-MB file come at 50 kB/s.
+      max_file_mb:
+        type: number
+        exclusiveMinimum: 0
+        default: 200.0
+        description: Largest response accepted [MB = 1e6 bytes]; larger (announced or counted) is refused, not retried. Kepler long-cadence files are ~0.5 MB, TESS 20-s files up to ~30 MB.
       retries:
         type: integer
         minimum: 0
         default: 4
-        description: Retries of a failed transfer, with exponential backoff.
+        description: Retries of a failed transfer, with exponential backoff (not of certificate failures, redirects from https to http or oversize files).
       backoff:
         type: number
         minimum: 0
         default: 1.0
-        description: First backoff [s], doubled at each retry.
+        description: First backoff [s], doubled at each retry; each wait is drawn between half and all of it (jitter).
+      max_backoff:
+        type: number
+        minimum: 0
+        default: 60.0
+        description: Longest wait between retries [s]; a 429/503 whose Retry-After asks for longer is not retried.
       max_workers:
         type: integer
         minimum: 1
         default: 4
         description: Parallel transfers per target.
+      stale_part_age:
+        type: number
+        minimum: 0
+        default: 900.0
+        description: An unlocked .part file (a killed download's) last written longer ago than this [s] is removed; keep it above timeout.
   filter:
     type: object
     additionalProperties: false

@@ -8,13 +8,20 @@ short-cadence files (``*_slc.fits``), which this module skips.
 
 Downloaded files are cached as ``{cache_dir}/{kic9}/{file name}``. Every file
 is written to a temporary file in the same directory, flushed to disk and
-renamed, so a final name never holds half a file. A file is kept only if it
-opens as a FITS light curve with the expected columns. After a complete
+renamed, so a final name never holds half a file; temporary ``.part`` files
+that a killed download left behind are removed by a later download of the
+same star (:func:`clean_stale_parts`). A file is kept only if it opens as a
+FITS light curve with the expected columns. After a complete
 download a small manifest (``manifest.json``: file names and SHA-256) is
 written beside the files, so a re-run neither downloads nor lists anything
 and works without network access.
 
-Only the standard library is used for HTTP (:mod:`urllib.request`).
+Only the standard library is used for HTTP (:mod:`urllib.request`). What a
+server can do to a download is bounded: every request has an overall
+deadline besides the per-read timeout, every response body a size cap
+(announced or counted), redirects never leave TLS (checked at every hop),
+certificate failures are final rather than retried, and retries wait with
+jitter and as long as a 429/503 ``Retry-After`` asks (up to a cap).
 
 Example
 -------
@@ -25,6 +32,8 @@ Example
 
 from __future__ import annotations
 
+import codecs
+import email.utils
 import functools
 import hashlib
 import http.client
@@ -32,8 +41,11 @@ import io
 import json
 import logging
 import os
+import random
 import re
 import socket
+import ssl
+import stat
 import tempfile
 import threading
 import time
@@ -43,13 +55,20 @@ import urllib.request
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from html.parser import HTMLParser
 from pathlib import Path
 
 from astropy.io import fits
 
 from phasemod import __version__
+from phasemod.config import defaults
 from phasemod.io.canonical import LightCurveError
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: stale .part files are then judged by their age alone
+    fcntl = None
 
 #: Root of the MAST Kepler light-curve tree. The survey configuration may
 #: point elsewhere (a mirror, a local test server); this is the only place the
@@ -61,12 +80,24 @@ DEFAULT_BASE_URL = "https://archive.stsci.edu/pub/kepler/lightcurves"
 DEFAULT_TIMEOUT = (10.0, 60.0)
 #: Default number of retries after a failed request (so 1 + 4 attempts).
 DEFAULT_RETRIES = 4
-#: Default base delay of the exponential backoff [s]: waits 1, 2, 4, 8 s.
+#: Default base delay of the exponential backoff [s]: waits up to 1, 2, 4, 8 s
+#: (each drawn between half and all of that, so that clients spread out).
 DEFAULT_BACKOFF = 1.0
-#: Longest single wait between retries [s].
-MAX_BACKOFF = 60.0
 #: Default number of files transferred at the same time.
 DEFAULT_MAX_WORKERS = 4
+
+_MAST = defaults("mast")
+#: Default longest wait between retries [s]; a 429/503 whose Retry-After asks
+#: for more is not retried.
+DEFAULT_MAX_BACKOFF = float(_MAST["max_backoff"])
+#: Default overall deadline of one request [s], connection to last byte.
+DEFAULT_DEADLINE = float(_MAST["deadline"])
+#: Default size cap of one response body [MB = 1e6 bytes]. Kepler long-cadence
+#: files are ~0.5 MB, TESS 20-s SPOC files up to ~30 MB: 200 MB leaves a wide
+#: margin and still stops a runaway or hostile response long before a disk fills.
+DEFAULT_MAX_FILE_MB = float(_MAST["max_file_mb"])
+#: Default age [s] after which an unlocked ``.part`` file is a killed download's.
+DEFAULT_STALE_PART_AGE = float(_MAST["stale_part_age"])
 
 #: Name of the cache manifest inside ``{cache_dir}/{kic9}/``.
 MANIFEST_NAME = "manifest.json"
@@ -80,8 +111,16 @@ REQUIRED_COLUMNS = {
 
 #: HTTP status codes worth retrying (server overloaded or temporarily broken).
 RETRY_STATUS = frozenset({408, 425, 429, 500, 502, 503, 504})
+#: Of those, the ones whose ``Retry-After`` header is honoured (RFC 9110 10.2.3).
+RETRY_AFTER_STATUS = frozenset({429, 503})
+#: Most redirects followed for one request.
+MAX_REDIRECTS = 5
 
-_LLC_NAME = re.compile(r"^kplr(\d{9})-(\d{13})_llc\.fits$", re.IGNORECASE)
+# \Z, not $ (which also matches before a trailing newline); ASCII: \d is not any Unicode digit.
+_LLC_NAME = re.compile(r"^kplr(\d{9})-(\d{13})_llc\.fits\Z", re.IGNORECASE | re.ASCII)
+# Temporary files of this module: mkstemp(prefix=".{name}.", suffix=".part").
+_PART_NAME = re.compile(r"^\..+\.part\Z", re.DOTALL)
+_DIGITS = re.compile(r"[0-9]+\Z")
 _CHUNK = 1 << 16
 _USER_AGENT = f"phasemod/{__version__} (Kepler light-curve download; Python urllib)"
 
@@ -235,7 +274,7 @@ def parse_listing(html: str, kic=None) -> list[str]:
 
 
 # ---------------------------------------------------------------------------
-# HTTP with separate connect and read timeouts
+# HTTP: connect and read timeouts, an overall deadline, a size cap, safe redirects
 # ---------------------------------------------------------------------------
 
 
@@ -247,81 +286,288 @@ def _split_timeout(timeout) -> tuple[float, float]:
     return float(connect), float(read)
 
 
-class _HTTPConnection(http.client.HTTPConnection):
-    """Connect with the connect timeout, then read with the read timeout."""
+def _shut(sock) -> None:
+    """Shut a socket down so that a read blocked on it in another thread returns."""
+    try:
+        # The plain socket call, also for a TLS socket: SSLSocket.shutdown would
+        # drop its TLS state under the reading thread.
+        socket.socket.shutdown(sock, socket.SHUT_RDWR)
+    except OSError:
+        pass  # already closed
 
-    def __init__(self, *args, read_timeout=None, **kwargs):
+
+class _Deadline:
+    """Cuts one request off a fixed time after it started.
+
+    The per-read timeout alone never ends a response that trickles in (one
+    byte every half second keeps every read short). Each connection made for
+    the request (every redirect hop) is registered with :meth:`watch`; when
+    the time is up a timer thread shuts them down, which wakes a read blocked
+    on the status line, the headers or the body. The TCP connection and TLS
+    handshake come before registration and are bounded by the connect timeout.
+
+    Parameters
+    ----------
+    seconds : float
+        The deadline [s], counted from ``__enter__``.
+    """
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.expired = False
+        self._lock = threading.Lock()
+        self._sockets = []
+        self._timer = threading.Timer(seconds, self._expire)
+        self._timer.daemon = True
+
+    def __enter__(self) -> "_Deadline":
+        self._timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._timer.cancel()
+        with self._lock:
+            self._sockets.clear()  # so a late timer touches nothing
+
+    def watch(self, sock) -> None:
+        with self._lock:
+            if self.expired:
+                _shut(sock)
+            else:
+                self._sockets.append(sock)
+
+    def _expire(self) -> None:
+        with self._lock:
+            self.expired = True
+            for sock in self._sockets:
+                _shut(sock)
+
+
+class _HTTPConnection(http.client.HTTPConnection):
+    """Connect with the connect timeout, then read with the read timeout under a deadline."""
+
+    def __init__(self, *args, read_timeout=None, deadline=None, **kwargs):
         super().__init__(*args, **kwargs)
         self._read_timeout = read_timeout
+        self._deadline = deadline
 
     def connect(self):
         super().connect()
         self.sock.settimeout(self._read_timeout)
+        if self._deadline is not None:
+            self._deadline.watch(self.sock)
 
 
 class _HTTPSConnection(http.client.HTTPSConnection):
     """As :class:`_HTTPConnection`, for HTTPS (handshake uses the connect timeout)."""
 
-    def __init__(self, *args, read_timeout=None, **kwargs):
+    def __init__(self, *args, read_timeout=None, deadline=None, **kwargs):
         super().__init__(*args, **kwargs)
         self._read_timeout = read_timeout
+        self._deadline = deadline
 
     def connect(self):
         super().connect()
         self.sock.settimeout(self._read_timeout)
+        if self._deadline is not None:
+            self._deadline.watch(self.sock)
 
 
 class _HTTPHandler(urllib.request.HTTPHandler):
-    def __init__(self, read_timeout):
+    def __init__(self, read_timeout, deadline):
         super().__init__()
         self._read_timeout = read_timeout
+        self._deadline = deadline
 
     def http_open(self, req):
-        return self.do_open(functools.partial(_HTTPConnection, read_timeout=self._read_timeout), req)
-
-
-class _HTTPSHandler(urllib.request.HTTPSHandler):
-    def __init__(self, read_timeout):
-        super().__init__()
-        self._read_timeout = read_timeout
-
-    def https_open(self, req):
-        conn = functools.partial(_HTTPSConnection, read_timeout=self._read_timeout, context=self._context)
+        conn = functools.partial(_HTTPConnection, read_timeout=self._read_timeout, deadline=self._deadline)
         return self.do_open(conn, req)
 
 
-class _Client:
-    """Opens URLs with the configured timeouts and retries."""
+class _HTTPSHandler(urllib.request.HTTPSHandler):
+    def __init__(self, read_timeout, deadline):
+        super().__init__()
+        self._read_timeout = read_timeout
+        self._deadline = deadline
 
-    def __init__(self, timeout, retries, backoff, note):
+    def https_open(self, req):
+        conn = functools.partial(
+            _HTTPSConnection, read_timeout=self._read_timeout, deadline=self._deadline, context=self._context
+        )
+        return self.do_open(conn, req)
+
+
+class _RedirectHandler(urllib.request.HTTPRedirectHandler):
+    """Follow redirects to http(s) only, and never from https to http.
+
+    Called once per hop with that hop's URL, so https -> https -> http is
+    refused at its last hop. (urllib itself would follow https -> http and
+    -> ftp.)
+    """
+
+    max_redirections = MAX_REDIRECTS
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        old = urllib.parse.urlsplit(req.full_url).scheme.lower()
+        new = urllib.parse.urlsplit(newurl).scheme.lower()
+        if new not in ("http", "https") or (old == "https" and new != "https"):
+            fp.close()
+            why = "would leave TLS" if old == "https" else "is not HTTP"
+            raise _Permanent(f"refused redirect (HTTP {code}) from {req.full_url} to {newurl}: it {why}")
+        return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+
+#: TLS failures a retry can mend: the peer closed or reset the connection.
+_TRANSIENT_TLS = (ssl.SSLEOFError, ssl.SSLZeroReturnError, ssl.SSLSyscallError,
+                  ssl.SSLWantReadError, ssl.SSLWantWriteError)
+
+
+def _permanent_tls_error(exc: BaseException) -> bool:
+    """True for a certificate or TLS set-up failure, which repeating cannot mend.
+
+    An untrusted, expired or self-signed certificate, a wrong host name, no
+    common protocol version: all fail the same way every time, and retrying
+    them only hammers a misconfigured (or impersonated) server.
+    """
+    if isinstance(exc, ssl.SSLCertVerificationError):
+        return True
+    if isinstance(exc, urllib.error.URLError) and isinstance(exc.reason, ssl.SSLError):
+        # Raised while connecting, i.e. in the handshake (a TLS error while
+        # reading the body arrives unwrapped and is treated as a dropped line).
+        return not isinstance(exc.reason, _TRANSIENT_TLS)
+    return False
+
+
+def retry_after_seconds(value, now: datetime | None = None) -> float | None:
+    """The wait [s] a ``Retry-After`` header asks for, or None if absent or unreadable.
+
+    Parameters
+    ----------
+    value : str or None
+        The header: delay-seconds (``"120"``) or an HTTP date
+        (``"Wed, 21 Oct 2015 07:28:00 GMT"``).
+    now : datetime, optional
+        Current time for a date (default: now, UTC).
+
+    Returns
+    -------
+    float or None
+        Seconds from ``now``, at least 0.
+    """
+    if value is None:
+        return None
+    text = str(value).strip()
+    if _DIGITS.match(text):
+        return float(text)
+    try:
+        when = email.utils.parsedate_to_datetime(text)
+    except (TypeError, ValueError, IndexError, OverflowError):
+        return None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=timezone.utc)
+    now = now or datetime.now(timezone.utc)
+    return max(0.0, (when - now).total_seconds())
+
+
+class _Client:
+    """Opens URLs with the configured timeouts, deadline, size cap and retries."""
+
+    def __init__(self, timeout, retries, backoff, note, deadline=DEFAULT_DEADLINE,
+                 max_file_mb=DEFAULT_MAX_FILE_MB, max_backoff=DEFAULT_MAX_BACKOFF):
         self.connect_timeout, self.read_timeout = _split_timeout(timeout)
         self.retries = int(retries)
         self.backoff = float(backoff)
+        self.max_backoff = float(max_backoff)
+        self.deadline = float(deadline)
+        self.max_file_mb = float(max_file_mb)
+        self.max_bytes = int(self.max_file_mb * 1e6)
         self.note = note
-        if self.retries < 0 or self.backoff < 0 or self.connect_timeout <= 0 or self.read_timeout <= 0:
-            raise ValueError("retries and backoff must be >= 0, timeouts > 0")
-        self._opener = urllib.request.build_opener(
-            _HTTPHandler(self.read_timeout), _HTTPSHandler(self.read_timeout)
-        )
+        if self.retries < 0 or self.backoff < 0 or self.max_backoff < 0:
+            raise ValueError("retries, backoff and max_backoff must be >= 0")
+        if min(self.connect_timeout, self.read_timeout, self.deadline, self.max_file_mb) <= 0:
+            raise ValueError("timeouts, deadline and max_file_mb must be > 0")
+        self._rng = random.Random()  # jitter only: waits need not be reproducible
 
-    def open(self, url):
+    def open(self, url: str, deadline: _Deadline | None = None):
         """One GET request; the response must be closed by the caller."""
+        opener = urllib.request.build_opener(
+            _HTTPHandler(self.read_timeout, deadline), _HTTPSHandler(self.read_timeout, deadline),
+            _RedirectHandler(),
+        )
         request = urllib.request.Request(url, headers={"User-Agent": _USER_AGENT})
-        return self._opener.open(request, timeout=self.connect_timeout)
+        return opener.open(request, timeout=self.connect_timeout)
+
+    def get(self, url: str, sink) -> tuple[int, object]:
+        """One GET of ``url`` under the deadline; the body goes to ``sink(block)``.
+
+        Returns
+        -------
+        (int, email.message.Message)
+            Bytes received and the response headers.
+
+        Raises
+        ------
+        _Permanent
+            The body is larger than the cap (announced, or counted as it came).
+        _Transient
+            The deadline passed, or the connection closed before the announced length.
+        """
+        deadline = _Deadline(self.deadline)
+        try:
+            with deadline, self.open(url, deadline) as response:
+                return self._copy_body(response, deadline, sink), response.headers
+        except Exception:
+            # Whatever the cut-off socket made the reader raise, the reason is the deadline.
+            if deadline.expired:
+                raise _Transient(f"timed out: no complete response within the deadline of {self.deadline:g} s") from None
+            raise
+
+    def _copy_body(self, response, deadline: _Deadline, sink) -> int:
+        limit = f"the limit of {self.max_file_mb:g} MB (mast.max_file_mb)"
+        length = (response.headers.get("Content-Length") or "").strip()
+        expected = int(length) if _DIGITS.match(length) else None
+        if expected is not None and expected > self.max_bytes:
+            raise _Permanent(f"refused: the server announces {expected} bytes, more than {limit}")
+        nbytes = 0
+        while True:
+            # read1: at most one socket read, so a trickle cannot hold one call for long.
+            block = response.read1(_CHUNK)
+            if deadline.expired:
+                raise _Transient(f"timed out: no complete response within the deadline of {self.deadline:g} s")
+            if not block:
+                break
+            nbytes += len(block)
+            if nbytes > self.max_bytes:
+                raise _Permanent(f"refused: the response ran past {limit} (no length announced)")
+            sink(block)
+        # http.client does not complain when the server closes early.
+        if expected is not None and nbytes != expected:
+            raise _Transient(f"connection closed after {nbytes} of {expected} bytes")
+        return nbytes
 
     def delay(self, attempt: int) -> float:
-        """Wait before retry number ``attempt`` (1, 2, ...) [s]: backoff * 2**(attempt-1)."""
-        return min(self.backoff * 2 ** (attempt - 1), MAX_BACKOFF)
+        """Wait before retry number ``attempt`` (1, 2, ...) [s].
+
+        Drawn uniformly between half and all of ``min(backoff * 2**(attempt-1),
+        max_backoff)``, so that transfers that failed together do not all
+        come back at the same instant.
+        """
+        full = min(self.backoff * 2 ** (attempt - 1), self.max_backoff)
+        return full * (0.5 + 0.5 * self._rng.random())
 
     def with_retries(self, what: str, action):
-        """Run ``action()``; retry transient failures with exponential backoff.
+        """Run ``action()``; retry transient failures with jittered exponential backoff.
 
         ``action`` raises :class:`_Transient` (or a network error) for failures
         worth retrying and anything else for permanent ones. Returns its value,
-        or raises :class:`_Transient` with the last reason once retries are spent.
+        or raises :class:`_Transient` with the last reason once retries are
+        spent, or when a 429/503 asks (Retry-After) for a longer wait than
+        ``max_backoff``. Certificate and TLS set-up failures raise
+        :class:`_Permanent` at once.
         """
         attempts = self.retries + 1
         for attempt in range(1, attempts + 1):
+            asked = None
             try:
                 return action()
             except urllib.error.HTTPError as exc:
@@ -329,20 +575,35 @@ class _Client:
                 if exc.code not in RETRY_STATUS:
                     raise
                 reason = f"HTTP {exc.code} {exc.reason}"
+                if exc.code in RETRY_AFTER_STATUS and exc.headers is not None:
+                    asked = retry_after_seconds(exc.headers.get("Retry-After"))
             except _Transient as exc:
                 reason = str(exc)
             except (OSError, http.client.HTTPException) as exc:
                 # URLError (refused, DNS), socket timeouts, resets, IncompleteRead.
+                if _permanent_tls_error(exc):
+                    raise _Permanent(f"TLS failure, not retried: {_describe(exc)}") from None
                 reason = _describe(exc)
             if attempt == attempts:
                 raise _Transient(f"{reason} (after {attempts} attempts)")
             wait = self.delay(attempt)
+            if asked is not None:
+                if asked > self.max_backoff:
+                    raise _Transient(
+                        f"{reason}; the server asks to retry after {asked:.0f} s (Retry-After), "
+                        f"longer than mast.max_backoff = {self.max_backoff:g} s: not retried"
+                    )
+                wait = max(wait, asked)
             self.note(f"{what}: {reason}; retry {attempt}/{self.retries} in {wait:.3g} s")
             time.sleep(wait)
 
 
 class _Transient(Exception):
     """A failure that may go away if the request is repeated."""
+
+
+class _Permanent(Exception):
+    """A failure that repeating cannot mend (bad certificate, downgrade redirect, oversize body)."""
 
 
 class _NotLightCurve(ValueError):
@@ -447,9 +708,92 @@ def _sha256(path: Path) -> str:
 # ---------------------------------------------------------------------------
 
 
+def _lock(fd: int) -> None:
+    """Hold an exclusive lock on an open ``.part`` file: it marks the file as being written.
+
+    The lock goes with the file descriptor, so it ends when the writer closes
+    the file or dies. Where the file system has no locks, age alone tells.
+    """
+    if fcntl is not None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            pass
+
+
+def _locked(path: str) -> bool:
+    """True if some process holds the lock of :func:`_lock` on ``path``."""
+    if fcntl is None:
+        return False
+    try:
+        # Read-write: where flock is emulated by POSIX locks (NFS), LOCK_EX needs it.
+        fd = os.open(path, os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except OSError:
+        return True  # cannot tell: leave it alone
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False  # no locks on this file system: age alone decides
+    finally:
+        os.close(fd)
+    return False
+
+
+def clean_stale_parts(directory, max_age: float = DEFAULT_STALE_PART_AGE) -> list[str]:
+    """Remove the temporary ``.part`` files that killed downloads left in a cache directory.
+
+    A transfer writes into ``.{name}.XXXXXXXX.part``, holds a lock on it while
+    writing and renames or removes it when done, so only a download that was
+    killed leaves one. Such a file is removed when no process holds its lock
+    and it was last written more than ``max_age`` seconds ago (a live
+    transfer writes at least once per read timeout, so the age also protects
+    it where locks are not shared, e.g. between hosts on some network file
+    systems).
+
+    Parameters
+    ----------
+    directory : str or pathlib.Path
+        One star's cache directory (``{cache_dir}/{kic9}``); missing is fine.
+    max_age : float, optional
+        Age [s] of the last write after which an unlocked ``.part`` file is stale.
+
+    Returns
+    -------
+    list of str
+        Names of the files removed.
+    """
+    try:
+        entries = list(os.scandir(directory))
+    except FileNotFoundError:
+        return []
+    now = time.time()
+    removed = []
+    for entry in entries:
+        if not _PART_NAME.match(entry.name):
+            continue
+        try:
+            info = entry.stat(follow_symlinks=False)
+        except FileNotFoundError:
+            continue  # finished meanwhile
+        if not stat.S_ISREG(info.st_mode) or now - info.st_mtime <= max_age or _locked(entry.path):
+            continue
+        try:
+            os.unlink(entry.path)
+        except FileNotFoundError:
+            continue
+        except OSError as exc:  # e.g. another user's file on shared storage: not ours to fix
+            logger.warning("cannot remove stale %s: %s", entry.path, exc)
+            continue
+        removed.append(entry.name)
+    return sorted(removed)
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
+        _lock(fd)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -495,6 +839,10 @@ def download_kepler_lightcurves(
     log=None,
     refresh: bool = False,
     allow_partial: bool = False,
+    deadline: float = DEFAULT_DEADLINE,
+    max_file_mb: float = DEFAULT_MAX_FILE_MB,
+    max_backoff: float = DEFAULT_MAX_BACKOFF,
+    stale_part_age: float = DEFAULT_STALE_PART_AGE,
 ) -> DownloadResult:
     """Fetch all long-cadence light-curve files of one Kepler star.
 
@@ -508,13 +856,15 @@ def download_kepler_lightcurves(
         Root of the archive tree (default :data:`DEFAULT_BASE_URL`).
     timeout : float or (float, float), optional
         Socket timeouts [s]: one number for both, or (connect, read). The read
-        timeout bounds each wait for data, not the whole transfer.
+        timeout bounds each wait for data, not the whole transfer (see ``deadline``).
     retries : int, optional
         Retries after a transient failure (timeout, dropped connection, HTTP
-        408/429/5xx), per request.
+        408/429/5xx), per request. Certificate failures, redirects from https
+        to http and oversize files are not retried.
     backoff : float, optional
-        Base delay [s]; retry n waits ``backoff * 2**(n-1)`` (at most
-        :data:`MAX_BACKOFF`).
+        Base delay [s]; retry n waits between half and all of
+        ``backoff * 2**(n-1)`` (at most ``max_backoff``), or longer if a 429
+        or 503 response's ``Retry-After`` asks for it.
     max_workers : int, optional
         Most files transferred at the same time.
     log : callable or logging.Logger, optional
@@ -525,6 +875,21 @@ def download_kepler_lightcurves(
     allow_partial : bool, optional
         Return normally when some (not all) files failed; ``n_failed`` and
         ``failed`` say which. By default any failed file fails the target.
+    deadline : float, optional
+        Overall limit of one request [s], from connection to the last byte
+        (a retry starts a new one). Default :data:`DEFAULT_DEADLINE`.
+    max_file_mb : float, optional
+        Largest response accepted [MB = 1e6 bytes], listing or file: a larger
+        announced ``Content-Length`` is refused before the body is read, a
+        body without one is cut off when it passes the cap; neither is
+        retried. Default :data:`DEFAULT_MAX_FILE_MB`.
+    max_backoff : float, optional
+        Longest wait between retries [s]; a 429/503 whose ``Retry-After`` asks
+        for more fails the file at once.
+    stale_part_age : float, optional
+        ``.part`` files in the star's cache directory that are unlocked and
+        were last written longer ago than this [s] are removed first
+        (:func:`clean_stale_parts`).
 
     Returns
     -------
@@ -535,7 +900,8 @@ def download_kepler_lightcurves(
     DownloadError
         The star has no long-cadence data at ``base_url`` (HTTP 404 or no
         ``_llc.fits`` files listed), the archive kept failing after the
-        retries, or a file arrived corrupt twice. The message names the star,
+        retries, a file arrived corrupt twice, or a response was refused
+        (too large, an untrusted certificate, a redirect leaving TLS). The message names the star,
         the URL and the reason; ``exc.result`` holds what was achieved.
     """
     kic_int = normalize_kic(kic)
@@ -553,7 +919,14 @@ def download_kepler_lightcurves(
     max_workers = int(max_workers)
     if max_workers < 1:
         raise ValueError("max_workers must be >= 1")
-    client = _Client(timeout, retries, backoff, note)
+    client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
+                     max_backoff=max_backoff)
+    if float(stale_part_age) < 0:
+        raise ValueError("stale_part_age must be >= 0")
+
+    removed = clean_stale_parts(directory, float(stale_part_age))
+    if removed:
+        note(f"removed {len(removed)} stale temporary file(s) of killed downloads: {', '.join(removed)}")
 
     manifest = None if refresh else _read_manifest(directory)
     if manifest is not None and manifest.get("complete"):
@@ -639,10 +1012,14 @@ def _list_target(client: _Client, kic: int, url: str, note, result) -> list[str]
     """Long-cadence file names in the star's archive directory."""
 
     def fetch_index() -> str:
-        with client.open(url) as response:
-            raw = response.read()
-            charset = response.headers.get_content_charset() or "utf-8"
-        return raw.decode(charset, errors="replace")
+        blocks = []
+        _, headers = client.get(url, blocks.append)
+        charset = headers.get_content_charset() or "utf-8"
+        try:
+            codecs.lookup(charset)
+        except LookupError:  # a charset Python does not know
+            charset = "utf-8"
+        return b"".join(blocks).decode(charset, errors="replace")
 
     try:
         html = client.with_retries(f"listing {url}", fetch_index)
@@ -650,7 +1027,7 @@ def _list_target(client: _Client, kic: int, url: str, note, result) -> list[str]
         if exc.code == 404:
             raise DownloadError(f"no Kepler long-cadence data for KIC {kic} at {url} (HTTP 404)", result)
         raise DownloadError(f"KIC {kic}: cannot list {url}: HTTP {exc.code} {exc.reason}", result)
-    except _Transient as exc:
+    except (_Transient, _Permanent) as exc:
         raise DownloadError(f"KIC {kic}: cannot list {url}: {exc}", result)
     except ValueError as exc:  # malformed URL
         raise DownloadError(f"KIC {kic}: cannot list {url}: {exc}", result)
@@ -686,7 +1063,7 @@ def _fetch_verified(client: _Client, url: str, directory: Path, note, name: str)
             )
         except urllib.error.HTTPError as exc:
             return None, f"HTTP {exc.code} {exc.reason} for {file_url}"
-        except _Transient as exc:
+        except (_Transient, _Permanent) as exc:
             return None, f"{exc} for {file_url}"
         except ValueError as exc:
             return None, f"{exc} for {file_url}"
@@ -713,17 +1090,15 @@ def _transfer(client: _Client, file_url: str, directory: Path, name: str):
     start = time.monotonic()
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".part")
     try:
+        _lock(fd)  # until closed: a live transfer's file is never taken for a stale one
         digest = hashlib.sha256()
-        nbytes = 0
-        with os.fdopen(fd, "wb") as fh, client.open(file_url) as response:
-            expected = response.headers.get("Content-Length")
-            for block in iter(lambda: response.read(_CHUNK), b""):
+        with os.fdopen(fd, "wb") as fh:
+
+            def sink(block: bytes) -> None:
                 fh.write(block)
                 digest.update(block)
-                nbytes += len(block)
-            # http.client does not complain when the server closes early.
-            if expected is not None and expected.isdigit() and nbytes != int(expected):
-                raise _Transient(f"connection closed after {nbytes} of {expected} bytes")
+
+            nbytes, _ = client.get(file_url, sink)
             if nbytes == 0:
                 raise _Transient("empty response")
             fh.flush()

@@ -256,8 +256,8 @@ def test_server_error_retried_with_exponential_backoff(mirror, llc, tmp_path):
     requests = mirror.file_requests(name)
     assert [r.status for r in requests] == [500, 500, 200]
     gaps = np.diff([r.start for r in requests])
-    # Waits of backoff * 2**(n-1): 0.1 s then 0.2 s (plus request time).
-    assert 0.1 <= gaps[0] < 0.25 and 0.2 <= gaps[1] < 0.35
+    # Waits between half and all of backoff * 2**(n-1): 0.1 s then 0.2 s (plus request time).
+    assert 0.05 <= gaps[0] < 0.25 and 0.1 <= gaps[1] < 0.35
     assert sum("HTTP 500" in m for m in result.messages) == 2
 
 
