@@ -22,6 +22,10 @@ BKJD_OFFSET = 2_454_833.0
 BJD_REFERENCE = 2_400_000.0
 #: BKJD -> BJD - 2400000: add this number of days.
 BKJD_TO_CATALOGUE = BKJD_OFFSET - BJD_REFERENCE
+#: TESS time (BTJD) is BJD - 2457000 [d].
+BTJD_OFFSET = 2_457_000.0
+#: BTJD + this = BJD - 2400000 [d].
+BTJD_TO_CATALOGUE = BTJD_OFFSET - BJD_REFERENCE
 #: Kepler long-cadence sampling interval [d] (1765.4629 s = 29.4244 min).
 KEPLER_LC_CADENCE = 1765.4629 / DAY
 #: Kepler's heliocentric orbital period [d].

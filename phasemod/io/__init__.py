@@ -56,11 +56,12 @@ from phasemod.io.kepler_fits import (
 from phasemod.io.parquet import read_parquet, write_lightcurve_parquet
 from phasemod.io.paths import detect_format, expand_paths
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD, quarter_of
-from phasemod.io.text import read_text, resolve_flux_type, resolve_time_format
+from phasemod.io.text import read_text, resolve_flux_type, resolve_time_format, series_from_values
 from phasemod.io.canonical import make_lightcurve, validate_lightcurve
 
 __all__ = [
     "read_lightcurve",
+    "lightcurve_from_arrays",
     "IngestError",
     "DEFAULT_QUALITY_BITMASK",
     "DEFAULT_MIN_SPAN_DAYS",
@@ -155,8 +156,8 @@ def read_lightcurve(
     cadence : {'long', 'short'}, optional
         Which Kepler cadence to read; files of the other cadence found in a
         folder or glob are ignored (and listed in the provenance).
-    time_format : {'bjd', 'bjd-2400000', 'bkjd'}, optional
-        Text tables only; detected from the values if None.
+    time_format : {'bjd', 'bjd-2400000', 'bkjd', 'btjd'}, optional
+        Text tables only; detected from the values if None (btjd is never guessed).
     flux_type : {'flux', 'mag', 'mmag'}, optional
         Text tables only; from the header or the values if None.
     clip_sigma : float or None, optional
@@ -242,6 +243,26 @@ def read_lightcurve(
             if q is not None:
                 seen[q] = rec["path"]
 
+    options = {
+        "file_format": file_format,
+        "flux_column": opts["flux_column"],
+        "quality_bitmask": opts["quality_bitmask"],
+        "cadence": cadence,
+        "time_format": opts["time_format"],
+        "flux_type": opts["flux_type"],
+    }
+    names = _short_list(p for p, _, _ in entries)
+    return _combine(pieces, inputs, ignored, names, "phasemod.io.read_lightcurve", options,
+                    clip_sigma, clip_window_days, duplicate_tolerance_days, min_span_days)
+
+
+def _combine(pieces, inputs, ignored, names, reader, options, clip_sigma, clip_window_days,
+             duplicate_tolerance_days, min_span_days) -> pd.DataFrame:
+    """Join read pieces into the canonical light curve: sort, drop duplicates, clip, check the span.
+
+    The one cleaning path of every light curve, from files (:func:`read_lightcurve`)
+    or from memory (:func:`lightcurve_from_arrays`).
+    """
     dropped = dict.fromkeys(_DROP_REASONS, 0)
     for piece in pieces:
         for reason, n in piece.dropped.items():
@@ -262,7 +283,6 @@ def read_lightcurve(
         dropped["outlier"] = int((~keep).sum())
         time, flux, err, quarter = time[keep], flux[keep], err[keep], quarter[keep]
 
-    names = _short_list(p for p, _, _ in entries)
     if time.size == 0:
         raise IngestError(f"{names}: no points left after cleaning")
     span = float(time[-1] - time[0])
@@ -273,7 +293,7 @@ def read_lightcurve(
         )
 
     provenance = {
-        "reader": "phasemod.io.read_lightcurve",
+        "reader": reader,
         "phasemod_version": __version__,
         "inputs": inputs,
         "ignored": ignored,
@@ -282,12 +302,7 @@ def read_lightcurve(
         "n_points": int(time.size),
         "time_span_days": span,
         "options": {
-            "file_format": file_format,
-            "flux_column": opts["flux_column"],
-            "quality_bitmask": opts["quality_bitmask"],
-            "cadence": cadence,
-            "time_format": opts["time_format"],
-            "flux_type": opts["flux_type"],
+            **options,
             "clip_sigma": clip_sigma,
             "clip_window_days": float(clip_window_days),
             "duplicate_tolerance_days": float(duplicate_tolerance_days),
@@ -298,3 +313,60 @@ def read_lightcurve(
     lc = make_lightcurve(time, flux, err, quarter, provenance=provenance)
     validate_lightcurve(lc, name=names)
     return lc
+
+
+def lightcurve_from_arrays(
+    time,
+    flux,
+    flux_err=None,
+    *,
+    time_format: str,
+    flux_type: str,
+    name: str = "arrays",
+    clip_sigma: float | None = DEFAULT_CLIP_SIGMA,
+    clip_window_days: float = DEFAULT_CLIP_WINDOW_DAYS,
+    duplicate_tolerance_days: float = DEFAULT_DUPLICATE_TOLERANCE_DAYS,
+    min_span_days: float = DEFAULT_MIN_SPAN_DAYS,
+) -> pd.DataFrame:
+    """The canonical light curve of arrays in memory, cleaned exactly as files are.
+
+    Parameters
+    ----------
+    time, flux : array_like
+        Time stamps and flux (or magnitudes).
+    flux_err : array_like, optional
+        Uncertainties in the units of ``flux``.
+    time_format : {'bjd', 'bjd-2400000', 'bkjd', 'btjd'}
+        The time system: required, never guessed (BKJD and BTJD values overlap).
+    flux_type : {'flux', 'mag', 'mmag'}
+        What ``flux`` is: required.
+    name : str, optional
+        Label in messages and the provenance.
+    clip_sigma, clip_window_days, duplicate_tolerance_days, min_span_days
+        As :func:`read_lightcurve`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The canonical light curve (:mod:`phasemod.io.canonical`): BJD - 2400000 [d], mmag
+        normalised per Kepler quarter.
+
+    Raises
+    ------
+    IngestError
+        Missing or unknown time format or flux type; arrays of different lengths; no finite
+        points; too short a span.
+    """
+    fmt, kind = resolve_time_format(time_format), resolve_flux_type(flux_type)
+    if fmt is None or kind is None:
+        raise IngestError(f"{name}: time_format and flux_type must be given for arrays (they are never guessed)")
+    columns = [np.asarray(time, dtype=float), np.asarray(flux, dtype=float)]
+    if flux_err is not None:
+        columns.append(np.asarray(flux_err, dtype=float))
+    if len({c.shape for c in columns}) != 1 or columns[0].ndim != 1:
+        raise IngestError(f"{name}: time, flux (and flux_err) must be 1-d arrays of one length")
+    piece = series_from_values(np.column_stack(columns), name, time_format=fmt, flux_type=kind)
+    record = {"name": name, **piece.record}
+    options = {"time_format": fmt, "flux_type": kind}
+    return _combine([piece], [record], [], name, "phasemod.io.lightcurve_from_arrays", options,
+                    clip_sigma or None, clip_window_days, duplicate_tolerance_days, min_span_days)

@@ -18,6 +18,7 @@ value           meaning                                detected when all times
 ``bjd``         BJD [d]                                in [2.4e6, 2.5e6)
 ``bjd-2400000`` BJD - 2400000 [d] (the catalogue's)    in [1e4, 1e5)
 ``bkjd``        BKJD = BJD - 2454833 [d] (Kepler TIME)  in [50, 1700]
+``btjd``        BTJD = BJD - 2457000 [d] (TESS TIME)    never: name it (it overlaps BKJD)
 ==============  =====================================  =========================
 
 Flux type (``flux_type``): given, else taken from the second column's header
@@ -47,12 +48,13 @@ from pathlib import Path
 
 import numpy as np
 
-from phasemod.constants import BJD_REFERENCE, BKJD_TO_CATALOGUE
+from phasemod.constants import BJD_REFERENCE, BKJD_TO_CATALOGUE, BTJD_TO_CATALOGUE
 from phasemod.io.compressed import read_text_bytes
 from phasemod.io.errors import IngestError, Series
 from phasemod.io.quarters import quarter_of
 
-TIME_FORMATS = ("bjd", "bjd-2400000", "bkjd")
+# btjd (TESS, BJD - 2457000) is never guessed: its values overlap BKJD's, so it must be named.
+TIME_FORMATS = ("bjd", "bjd-2400000", "bkjd", "btjd")
 FLUX_TYPES = ("flux", "mag", "mmag")
 
 _MAX_HEADER_LINES = 1000  # more non-numeric lines than this before any data: not a table
@@ -92,7 +94,7 @@ def detect_time_format(time: np.ndarray, name: str = "table") -> str:
         return "bkjd"
     raise IngestError(
         f"{name}: cannot tell the time format from times {lo:.6g} .. {hi:.6g} (expected BJD ~2.45e6, "
-        "BJD-2400000 ~5e4 or BKJD ~120-1600 throughout); set time_format = bjd|bjd-2400000|bkjd"
+        "BJD-2400000 ~5e4 or BKJD ~120-1600 throughout); set time_format = bjd|bjd-2400000|bkjd|btjd"
     )
 
 
@@ -102,6 +104,8 @@ def to_catalogue_time(time: np.ndarray, time_format: str) -> np.ndarray:
         return time - BJD_REFERENCE
     if time_format == "bkjd":
         return time + BKJD_TO_CATALOGUE
+    if time_format == "btjd":
+        return time + BTJD_TO_CATALOGUE
     return time.copy()
 
 
@@ -225,8 +229,8 @@ def read_text(path, time_format=None, flux_type=None) -> Series:
     ----------
     path : str or pathlib.Path
         The table.
-    time_format : {'bjd', 'bjd-2400000', 'bkjd'}, optional
-        Time scale of column 1; detected from the values if None.
+    time_format : {'bjd', 'bjd-2400000', 'bkjd', 'btjd'}, optional
+        Time scale of column 1; detected from the values if None (never as btjd).
     flux_type : {'flux', 'mag', 'mmag'}, optional
         What column 2 is; from the header or the values if None.
 

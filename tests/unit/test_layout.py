@@ -2,7 +2,8 @@
 
 Stages, in the order data flows (README "Library"): the core modules (orbit,
 constants, seeding, tables, provenance, config) -> io -> simulate and
-photometry -> timedelays -> detection -> fitting -> survey -> validation.  A
+photometry -> timedelays -> detection -> fitting -> survey -> validation and
+the one-star API (analysis).  A
 module may import its own package and the packages before it, never one after.
 """
 
@@ -15,7 +16,10 @@ REPO = Path(__file__).resolve().parents[2]
 PACKAGE = REPO / "phasemod"
 
 RANK = {"io": 1, "simulate": 2, "photometry": 2, "timedelays": 3, "detection": 4, "fitting": 5,
-        "survey": 6, "validation": 7}
+        "survey": 6, "validation": 7, "analysis": 7}
+# The package's __init__ may import the one-star API (phasemod.analysis) lazily: `import phasemod`
+# must stay light for the workflow, which imports it in every job.
+LAZY_MODULES = {"phasemod"}
 # Third-party modules that may be imported inside a function: optional or heavy, needed by few calls.
 LAZY_OK = {"matplotlib", "finufft", "duckdb"}
 
@@ -59,6 +63,8 @@ MODULE_NAMES = {m[0] for m in MODULES}
 
 @pytest.mark.parametrize("name, path, tree", MODULES, ids=[m[0] for m in MODULES])
 def test_data_flows_one_way(name, path, tree):
+    if name in LAZY_MODULES:  # its one lazy import runs on first use, after everything is loaded
+        tree = ast.Module(body=[n for n in tree.body if not isinstance(n, ast.FunctionDef)], type_ignores=[])
     own = _package(name)
     rank = RANK.get(own, 0)
     for node, target in _imports(tree):
@@ -74,6 +80,8 @@ def test_data_flows_one_way(name, path, tree):
 
 @pytest.mark.parametrize("name, path, tree", MODULES, ids=[m[0] for m in MODULES])
 def test_no_imports_hidden_in_functions(name, path, tree):
+    if name in LAZY_MODULES:
+        return
     for func in _function_bodies(tree):
         for node, target in _imports(func):
             assert target.split(".")[0] in LAZY_OK, (
