@@ -5,14 +5,20 @@
 in every directory and one short-cadence file per star that a downloader must
 skip. :class:`MastMirror` serves such a tree from a threaded HTTP server on
 127.0.0.1 (a free port chosen by the system), counts requests, records the
-largest number served at once, and misbehaves on demand (:meth:`MastMirror.fault`).
-Nothing here touches the network beyond 127.0.0.1.
+largest number served at once, and misbehaves on demand (:meth:`MastMirror.fault`):
+slow, trickling, dropped, oversize or mislabelled responses, error statuses
+with ``Retry-After``, redirects. With a certificate (:func:`self_signed_certificate`)
+it serves HTTPS as ``localhost``. Nothing here touches the network beyond 127.0.0.1.
 """
 
 from __future__ import annotations
 
 import html
+import shutil
 import socket
+import ssl
+import subprocess
+import sys
 import threading
 import time
 import urllib.parse
@@ -145,9 +151,15 @@ class Fault:
 
     kind : ``"slow"`` (sleep ``delay`` s before answering, then answer
     normally), ``"drop"`` (announce the full Content-Length, send ``fraction``
-    of the body, close), ``"status"`` (answer HTTP ``code``), ``"garbage"``
-    (HTTP 200 with junk bytes of the file's length), ``"flip"`` (the file with
-    one byte of its data inverted: still valid FITS, only the checksum can tell).
+    of the body, close), ``"status"`` (answer HTTP ``code``, with a
+    ``Retry-After: retry_after`` header if given), ``"garbage"`` (HTTP 200
+    with junk bytes of the file's length), ``"flip"`` (the file with one byte
+    of its data inverted: still valid FITS, only the checksum can tell),
+    ``"drip"`` (one byte every ``delay`` s, of the headers or the body as
+    ``phase`` says, for at most ``duration`` s, then close), ``"big"`` (the
+    file padded with zeros to ``size`` bytes; Content-Length as ``announce``
+    says: True the true length, None none (the end is the close), an int that
+    number), ``"redirect"`` (HTTP 302 to ``location``, whether or not the path exists).
     """
 
     kind: str
@@ -155,6 +167,12 @@ class Fault:
     delay: float = 1.0
     fraction: float = 0.5
     code: int = 500
+    retry_after: str | None = None
+    phase: str = "body"
+    duration: float = 5.0
+    size: int = 0
+    announce: bool | int | None = True
+    location: str = ""
 
 
 @dataclass
@@ -167,6 +185,7 @@ class Record:
     end: float = float("nan")
     status: int = 0
     fault: str = ""
+    sent: int = 0  # body bytes handed to the socket
 
 
 @dataclass
@@ -178,14 +197,22 @@ class _State:
     records: list = field(default_factory=list)
     active: int = 0
     max_active: int = 0
+    connections: int = 0  # TCP connections accepted (a failed TLS handshake sends no request)
 
 
 class _Handler(BaseHTTPRequestHandler):
     server_version = "MastMirror/1.0"
     state: _State  # set on a subclass per server
 
+    timeout = 10.0  # [s] per socket operation, so no handler thread outlives a test for long
+
     def log_message(self, format, *args):  # keep pytest output clean
         pass
+
+    def setup(self):
+        super().setup()
+        if isinstance(self.connection, ssl.SSLSocket):
+            self.connection.do_handshake()  # here, in the handler thread, not in accept()
 
     def do_GET(self):
         state = self.state
@@ -219,6 +246,15 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _serve(self, path: str, record: Record) -> None:
         state = self.state
+        fault = self._take_fault(record.name)
+        record.fault = fault.kind if fault else ""
+        if fault is not None and fault.kind == "redirect":
+            record.status = 302
+            self.send_response(302)
+            self.send_header("Location", fault.location)
+            self.send_header("Content-Length", "0")
+            self.end_headers()
+            return
         if not (path == URL_PREFIX or path.startswith(URL_PREFIX + "/")):
             return self._status(record, 404)
         rel = path[len(URL_PREFIX) :].strip("/")
@@ -237,16 +273,18 @@ class _Handler(BaseHTTPRequestHandler):
         if not target.is_file():
             return self._status(record, 404)
 
-        fault = self._take_fault(record.name)
-        record.fault = fault.kind if fault else ""
         if target.suffix == ".fits" and state.latency:
             time.sleep(state.latency)
         if fault is not None and fault.kind == "slow":
             time.sleep(fault.delay)
         if fault is not None and fault.kind == "status":
-            return self._status(record, fault.code)
+            return self._status(record, fault.code, fault.retry_after)
+        if fault is not None and fault.kind == "drip" and fault.phase == "headers":
+            return self._drip_headers(record, fault)
 
         body = target.read_bytes()
+        if fault is not None and fault.kind == "big":
+            return self._big(record, fault, body)
         if fault is not None and fault.kind == "flip":
             body = bytearray(body)
             body[len(body) - 2880 + 100] ^= 0xFF  # a table byte in the last data block
@@ -262,19 +300,117 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         if fault is not None and fault.kind == "drop":
             self.wfile.write(body[: int(len(body) * fault.fraction)])
+            record.sent = int(len(body) * fault.fraction)
             self.wfile.flush()
             self.close_connection = True
             self.connection.shutdown(socket.SHUT_RDWR)
             return
+        if fault is not None and fault.kind == "drip":
+            return self._drip(record, fault, body)
         self.wfile.write(body)
+        record.sent = len(body)
 
-    def _status(self, record: Record, code: int) -> None:
+    def _status(self, record: Record, code: int, retry_after: str | None = None) -> None:
         record.status = code
-        self.send_error(code)
+        if retry_after is None:
+            return self.send_error(code)
+        self.send_response(code)
+        self.send_header("Retry-After", retry_after)
+        self.send_header("Content-Length", "0")
+        self.end_headers()
+
+    def _drip(self, record: Record, fault: Fault, body: bytes) -> None:
+        """Send the body one byte every ``fault.delay`` s, for at most ``fault.duration`` s."""
+        end = time.monotonic() + fault.duration
+        for i in range(len(body)):
+            if time.monotonic() > end:
+                break
+            self.wfile.write(body[i : i + 1])
+            record.sent += 1
+            time.sleep(fault.delay)
+        self.close_connection = True
+
+    def _drip_headers(self, record: Record, fault: Fault) -> None:
+        """A status line, then an endless header one byte every ``fault.delay`` s (at most ``fault.duration`` s)."""
+        record.status = 200
+        self.wfile.write(b"HTTP/1.0 200 OK\r\nX-Padding: ")
+        end = time.monotonic() + fault.duration
+        while time.monotonic() < end:
+            self.wfile.write(b"a")
+            time.sleep(fault.delay)
+        self.close_connection = True
+
+    def _big(self, record: Record, fault: Fault, body: bytes) -> None:
+        """The file padded with zeros to ``fault.size`` bytes, sent in 1-MiB blocks."""
+        size = max(fault.size, len(body))
+        record.status = 200
+        self.send_response(200)
+        self.send_header("Content-Type", "application/fits")
+        if fault.announce is True:
+            self.send_header("Content-Length", str(size))
+        elif fault.announce is not None:
+            self.send_header("Content-Length", str(fault.announce))
+        self.end_headers()
+        self.close_connection = True
+        self.wfile.write(body)
+        record.sent = len(body)
+        zeros = bytes(1 << 20)
+        while record.sent < size:
+            block = zeros[: size - record.sent]
+            self.wfile.write(block)
+            record.sent += len(block)
+
+
+class _Server(ThreadingHTTPServer):
+    """Counts connections; with a TLS context, wraps each one (handshake in the handler thread)."""
+
+    def __init__(self, address, handler, state: _State, tls: ssl.SSLContext | None):
+        self.state = state
+        self.tls = tls
+        super().__init__(address, handler)
+
+    def get_request(self):
+        sock, address = super().get_request()
+        with self.state.lock:
+            self.state.connections += 1
+        if self.tls is not None:
+            sock = self.tls.wrap_socket(sock, server_side=True, do_handshake_on_connect=False)
+        return sock, address
+
+    def handle_error(self, request, client_address):
+        # A client that refuses our certificate or hangs up is what the TLS tests want.
+        if not isinstance(sys.exc_info()[1], OSError):
+            super().handle_error(request, client_address)
+
+
+def self_signed_certificate(directory) -> Path | None:
+    """A PEM file with a private key and a self-signed certificate for ``localhost``.
+
+    Python's own test certificate where the installation ships it, else one
+    made with the ``openssl`` command; None if neither is available.
+    """
+    shipped = [Path(ssl.__file__).parent / "test" / sub / "keycert.pem" for sub in ("certdata", "")]
+    for path in shipped:
+        if path.is_file():
+            return path
+    openssl = shutil.which("openssl")
+    if openssl is None:
+        return None
+    key, cert = Path(directory) / "key.pem", Path(directory) / "cert.pem"
+    made = subprocess.run(
+        [openssl, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=localhost",
+         "-addext", "subjectAltName=DNS:localhost", "-keyout", str(key), "-out", str(cert)],
+        capture_output=True, timeout=60,
+    )
+    if made.returncode != 0:
+        return None
+    both = Path(directory) / "keycert.pem"
+    both.write_bytes(key.read_bytes() + cert.read_bytes())
+    return both
 
 
 class MastMirror:
-    """HTTP server on 127.0.0.1 that serves a mirror tree; use as a context manager.
+    """HTTP(S) server on 127.0.0.1 that serves a mirror tree; use as a context manager.
 
     Parameters
     ----------
@@ -282,12 +418,21 @@ class MastMirror:
         Mirror root, as written by :func:`build_mirror`.
     latency : float, optional
         Extra delay before every FITS response [s] (makes concurrency visible).
+    certificate : path, optional
+        PEM file with key and certificate (:func:`self_signed_certificate`):
+        serve HTTPS, addressed as ``localhost`` (the name in the certificate).
     """
 
-    def __init__(self, root, latency: float = 0.0):
+    def __init__(self, root, latency: float = 0.0, certificate=None):
         self.state = _State(root=Path(root), latency=latency)
         handler = type("Handler", (_Handler,), {"state": self.state})
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        tls = None
+        if certificate is not None:
+            tls = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            tls.load_cert_chain(str(certificate))
+        self.scheme = "https" if tls else "http"
+        self.host = "localhost" if tls else "127.0.0.1"
+        self._server = _Server(("127.0.0.1", 0), handler, self.state, tls)
         self._server.daemon_threads = True
         self._server.block_on_close = False
         self.port = self._server.server_address[1]
@@ -297,14 +442,14 @@ class MastMirror:
     @property
     def base_url(self) -> str:
         """What to pass as ``base_url`` to the downloader."""
-        return f"http://127.0.0.1:{self.port}{URL_PREFIX}"
+        return f"{self.scheme}://{self.host}:{self.port}{URL_PREFIX}"
 
     def fault(self, name: str, kind: str, times: int | None = 1, **params) -> None:
         """Misbehave on the next ``times`` requests whose last path part is ``name``.
 
         Faults queue up per name and are used in the order given. See :class:`Fault`.
         """
-        if kind not in {"slow", "drop", "status", "garbage", "flip"}:
+        if kind not in {"slow", "drop", "status", "garbage", "flip", "drip", "big", "redirect"}:
             raise ValueError(f"unknown fault {kind!r}")
         with self.state.lock:
             self.state.faults.setdefault(name, []).append(Fault(kind, times, **params))
@@ -317,6 +462,12 @@ class MastMirror:
     def file_requests(self, name: str | None = None) -> list[Record]:
         """Requests for FITS files (all, or those of one file name)."""
         return [r for r in self.records if r.name.endswith(".fits") and (name is None or r.name == name)]
+
+    @property
+    def connections(self) -> int:
+        """TCP connections accepted so far."""
+        with self.state.lock:
+            return self.state.connections
 
     @property
     def max_concurrent(self) -> int:

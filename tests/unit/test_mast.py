@@ -6,8 +6,14 @@ variables are removed so that urllib talks to 127.0.0.1 directly.
 
 from __future__ import annotations
 
+import email.utils
+import fcntl
 import hashlib
+import os
 import shutil
+import signal
+import ssl
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -17,7 +23,7 @@ import pytest
 from astropy.io import fits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mast_mirror import MastMirror, build_mirror, fake_lightcurve  # noqa: E402
+from mast_mirror import MastMirror, build_mirror, fake_lightcurve, self_signed_certificate  # noqa: E402
 
 from phasemod.io import read_lightcurve  # noqa: E402
 from phasemod.io.canonical import LightCurveError  # noqa: E402
@@ -359,3 +365,242 @@ def test_downloaded_files_read_back_as_the_written_light_curve(mirror, mirror_fi
         want = truth.loc[truth["quarter"] == q, "flux"].to_numpy()
         # The reader renormalises each quarter to its median flux; float32 flux in the FITS.
         np.testing.assert_allclose(got - np.median(got), want - np.median(want), atol=1e-3)  # mmag
+
+
+# ---------------------------------------------------------------------------
+# Hostile or broken servers, and killed downloads (issue 20)
+# ---------------------------------------------------------------------------
+
+STAR_DIR = "009651065"
+
+
+def test_listing_names_with_a_trailing_newline_or_foreign_digits_are_refused():
+    """A listing that links ``..._llc.fits%0A`` (or digits of another script) must not yield a file name."""
+    page = """
+    <a href="kplr009651065-2009131105131_llc.fits%0A">newline</a>
+    <a href="kplr009651065-2009166043257_llc.fits%0a%0A">two newlines</a>
+    <a href="kplr٠٠٩٦٥١٠٦٥-2009259160929_llc.fits">Arabic-Indic digits</a>
+    <a href="kplr009651065-2009350155506_llc.fits">the only good one</a>
+    """
+    assert parse_listing(page, 9651065) == ["kplr009651065-2009350155506_llc.fits"]
+    assert parse_listing(page) == ["kplr009651065-2009350155506_llc.fits"]
+
+
+def test_file_larger_than_the_cap_is_refused_before_its_body(mirror, llc, tmp_path):
+    """A 24-MB "light curve" with an honest Content-Length and a 1-MB cap: refused on its headers, once."""
+    name = llc[0].name
+    mirror.fault(name, "big", times=None, size=24_000_000)
+    with pytest.raises(DownloadError, match=rf"{name}: refused: the server announces 24000000 bytes, "
+                       r"more than the limit of 1 MB \(mast.max_file_mb\)") as err:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, max_file_mb=1.0, **FAST)
+    assert len(mirror.file_requests(name)) == 1  # neither retried nor fetched again as corrupt
+    assert err.value.result.n_downloaded == 2  # the other quarters are kept
+    assert not (tmp_path / STAR_DIR / name).exists() and leftovers(tmp_path / STAR_DIR) == []
+
+
+def test_lying_content_length_is_refused_without_waiting_for_it(mirror, llc, tmp_path):
+    """A server that announces a terabyte and sends 20 kB: refused at once, not retried as a dropped line."""
+    name = llc[1].name
+    mirror.fault(name, "big", times=None, announce=10**12)
+    with pytest.raises(DownloadError, match=rf"{name}: refused: the server announces 1000000000000 bytes"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)  # default cap
+    assert len(mirror.file_requests(name)) == 1
+
+
+def test_endless_body_without_length_is_cut_off_at_the_cap(mirror, llc, tmp_path):
+    """No Content-Length and 48 MB of padding behind a valid file: counted, cut at the 1-MB cap, never kept."""
+    name = llc[2].name
+    mirror.fault(name, "big", times=None, size=48_000_000, announce=None)
+    start = time.monotonic()
+    with pytest.raises(DownloadError, match=rf"{name}: refused: the response ran past the limit of 1 MB"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, max_file_mb=1.0, **FAST)
+    assert time.monotonic() - start < 5.0
+    requests = mirror.file_requests(name)
+    assert len(requests) == 1
+    # What the server got rid of: the cap plus what socket buffers on 127.0.0.1 hold (a few MB).
+    assert requests[0].sent < 20_000_000
+    assert not (tmp_path / STAR_DIR / name).exists() and leftovers(tmp_path / STAR_DIR) == []
+
+
+@pytest.mark.parametrize("phase", ["body", "headers"])
+def test_trickling_server_is_cut_off_at_the_deadline(mirror, llc, tmp_path, phase):
+    """One byte every 0.2 s never trips a 1-s read timeout; the 1-s deadline ends each request anyway."""
+    name = llc[0].name
+    mirror.fault(name, "drip", times=None, delay=0.2, duration=6.0, phase=phase)
+    start = time.monotonic()
+    with pytest.raises(DownloadError, match=rf"{name}: timed out: no complete response within the deadline "
+                       r"of 1 s \(after 2 attempts\)"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, timeout=(2.0, 1.0), retries=1,
+                                    backoff=0.02, deadline=1.0)
+    elapsed = time.monotonic() - start
+    assert 2.0 <= elapsed < 3.5  # two attempts of 1 s each, not 2 x 6 s of trickle
+    assert len(mirror.file_requests(name)) == 2
+    assert leftovers(tmp_path / STAR_DIR) == []
+
+
+@pytest.mark.parametrize("code, form", [(503, "seconds"), (429, "date")])
+def test_retry_after_is_honoured(mirror, llc, tmp_path, code, form):
+    """An overloaded archive says when to come back; a 0.02-s backoff must not hammer it sooner."""
+    name = llc[1].name
+    retry_after = "1" if form == "seconds" else email.utils.formatdate(time.time() + 2, usegmt=True)
+    mirror.fault(name, "status", times=1, code=code, retry_after=retry_after)
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert result.n_downloaded == 3
+    requests = mirror.file_requests(name)
+    assert [r.status for r in requests] == [code, 200]
+    # Seconds: 1 s. A date has 1-s resolution: 1 to 2 s from now.
+    assert 0.95 <= requests[1].start - requests[0].start < 3.0
+
+
+def test_retry_after_longer_than_the_cap_fails_at_once(mirror, llc, tmp_path):
+    """Retry-After: 3600 is not cut down to a short wait and retried: the file fails now, saying why."""
+    name = llc[1].name
+    mirror.fault(name, "status", times=None, code=503, retry_after="3600")
+    start = time.monotonic()
+    with pytest.raises(DownloadError, match=rf"{name}: HTTP 503 .*asks to retry after 3600 s \(Retry-After\), "
+                       r"longer than mast.max_backoff = 60 s"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert time.monotonic() - start < 2.0
+    assert len(mirror.file_requests(name)) == 1
+
+
+def test_files_failing_together_do_not_retry_together(mirror, mirror_files, tmp_path):
+    """Eight transfers hit a 500 at the same moment: jitter spreads their retries over half the backoff."""
+    for path in mirror_files[1][KIC_MANY]:
+        mirror.fault(path.name, "status", times=1, code=500)
+    result = download_kepler_lightcurves(KIC_MANY, tmp_path, base_url=mirror.base_url, timeout=(2.0, 5.0),
+                                         retries=1, backoff=1.0, max_workers=8)
+    assert result.n_downloaded == 8
+    gaps = []
+    for path in mirror_files[1][KIC_MANY]:
+        first, second = mirror.file_requests(path.name)
+        gaps.append(second.start - first.start)
+    assert 0.5 <= min(gaps) and max(gaps) < 1.5  # each within [backoff/2, backoff] plus request time
+    assert max(gaps) - min(gaps) > 0.1  # without jitter they all come back within milliseconds
+
+
+def settled(read, quiet: float = 0.3, limit: float = 3.0):
+    """The value of ``read()`` once it has not changed for ``quiet`` s (the server counts in its own thread)."""
+    value, since, end = read(), time.monotonic(), time.monotonic() + limit
+    while time.monotonic() - since < quiet and time.monotonic() < end:
+        time.sleep(0.02)
+        if read() != value:
+            value, since = read(), time.monotonic()
+    return value
+
+
+@pytest.fixture(scope="module")
+def certificate(tmp_path_factory):
+    """A self-signed certificate for localhost (Python's test certificate, or made with openssl)."""
+    path = self_signed_certificate(tmp_path_factory.mktemp("tls"))
+    if path is None:
+        pytest.skip("no self-signed certificate: neither Python's test data nor openssl is available "
+                    "(test_certificate_failure_is_not_retried_stub covers the classification)")
+    return path
+
+
+@pytest.fixture
+def tls_mirror(mirror_files, certificate, monkeypatch):
+    for var in ("http_proxy", "https_proxy", "all_proxy", "HTTP_PROXY", "HTTPS_PROXY", "ALL_PROXY"):
+        monkeypatch.delenv(var, raising=False)
+    with MastMirror(mirror_files[0], certificate=certificate) as server:
+        yield server
+
+
+def test_self_signed_certificate_is_not_retried(tls_mirror, tmp_path):
+    """An archive (or impostor) with an untrusted certificate: one handshake, a clear error, no retries."""
+    with pytest.raises(DownloadError, match=r"KIC 9651065: cannot list https://localhost:\d+/.*TLS failure, "
+                       r"not retried: SSLCertVerificationError: .*certificate verify failed"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=tls_mirror.base_url, timeout=(2.0, 5.0),
+                                    retries=3, backoff=0.02)
+    assert settled(lambda: tls_mirror.connections) == 1 and tls_mirror.records == []
+
+
+def test_certificate_failure_is_not_retried_stub(mirror, tmp_path, monkeypatch):
+    """The same without a certificate file: the TLS handshake itself fails as for an untrusted certificate."""
+
+    def refuse(self, *args, **kwargs):
+        raise ssl.SSLCertVerificationError(1, "[SSL: CERTIFICATE_VERIFY_FAILED] certificate verify failed: "
+                                              "self-signed certificate (stub)")
+
+    monkeypatch.setattr(ssl.SSLContext, "wrap_socket", refuse)
+    base = mirror.base_url.replace("http://", "https://")
+    with pytest.raises(DownloadError, match=r"TLS failure, not retried: SSLCertVerificationError"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=base, timeout=(2.0, 5.0), retries=3, backoff=0.02)
+    assert settled(lambda: mirror.connections) == 1  # the TCP connection was made once, the handshake never retried
+
+
+@pytest.mark.parametrize("hops", [1, 2])
+def test_redirect_from_https_to_http_is_refused(tls_mirror, mirror, llc, tmp_path, monkeypatch, certificate, hops):
+    """A file on the https archive redirects to plain http (directly, or after an https hop): refused."""
+    monkeypatch.setenv("SSL_CERT_FILE", str(certificate))  # trust the test certificate, only it
+    monkeypatch.delenv("SSL_CERT_DIR", raising=False)
+    name = llc[0].name
+    plain = f"{mirror.base_url}/0096/{STAR_DIR}/{name}"
+    if hops == 1:
+        tls_mirror.fault(name, "redirect", times=None, location=plain)
+    else:
+        tls_mirror.fault(name, "redirect", times=None, location=f"{tls_mirror.base_url}/moved/hop1")
+        tls_mirror.fault("hop1", "redirect", times=None, location=plain)
+    with pytest.raises(DownloadError, match=rf"{name}: refused redirect \(HTTP 302\) from https://localhost:\d+/"
+                       rf"\S+ to http://127\.0\.0\.1:\d+/\S+{name}: it would leave TLS") as err:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=tls_mirror.base_url, **FAST)
+    assert mirror.records == []  # nothing ever went out in the clear
+    assert len(tls_mirror.file_requests(name)) == 1  # not retried
+    # The listing and the other quarters came over TLS (the deadline watch copes with TLS sockets).
+    assert err.value.result.n_downloaded == 2
+
+
+def test_stale_part_files_are_removed_and_live_ones_kept(mirror, llc, tmp_path):
+    """Leftovers of killed downloads go; a fresh one, one locked by a live writer and others' files stay."""
+    star = tmp_path / STAR_DIR
+    star.mkdir()
+    old = time.time() - 7200  # [s] two hours ago
+    stale = star / f".{llc[0].name}.k1ll3d__.part"
+    locked = star / f".{llc[1].name}.l1v3____.part"
+    fresh = star / f".{llc[2].name}.fr3sh___.part"
+    foreign = star / "notes.part"  # not a name this module writes
+    for path in (stale, locked, fresh, foreign):
+        path.write_bytes(b"partial")
+    for path in (stale, locked, foreign):
+        os.utime(path, (old, old))
+    with open(locked, "rb+") as holder:
+        fcntl.flock(holder, fcntl.LOCK_EX)  # as a live transfer in another process holds it
+        result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    assert result.n_downloaded == 3
+    assert not stale.exists()
+    assert locked.exists() and fresh.exists() and foreign.exists()
+    assert any("removed 1 stale temporary file" in m and stale.name in m for m in result.messages)
+
+
+KILLED_DOWNLOAD = """
+import sys
+from phasemod.io.mast import download_kepler_lightcurves
+download_kepler_lightcurves(int(sys.argv[1]), sys.argv[2], base_url=sys.argv[3], max_workers=1, retries=0)
+"""
+
+
+def test_part_file_of_a_killed_download_is_cleaned_by_the_next(mirror, llc, tmp_path):
+    """kill -9 in the middle of a transfer: its .part stays while the process lives, and goes after."""
+    name = llc[0].name
+    mirror.fault(name, "drip", times=1, delay=0.05, duration=20.0)
+    star = tmp_path / STAR_DIR
+    env = {k: v for k, v in os.environ.items() if "proxy" not in k.lower()}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_DOWNLOAD, str(KIC), str(tmp_path), mirror.base_url],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20.0
+        while not list(star.glob(f".{name}.*.part")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        parts = list(star.glob(f".{name}.*.part"))
+        assert len(parts) == 1, "the download never started"
+        # Alive and writing: a download with stale_part_age=0 beside it must leave the file alone.
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, stale_part_age=0.0, **FAST)
+        assert parts[0].exists()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    assert parts[0].exists()  # what the killed process left
+    result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, stale_part_age=0.0, **FAST)
+    assert not parts[0].exists() and leftovers(star) == []
+    assert (result.n_cached, result.n_downloaded) == (3, 0)
