@@ -551,6 +551,19 @@ def test_redirect_from_https_to_http_is_refused(tls_mirror, mirror, llc, tmp_pat
     assert err.value.result.n_downloaded == 2
 
 
+def test_trickling_tls_server_is_cut_off_at_the_deadline(tls_mirror, llc, tmp_path, monkeypatch, certificate):
+    """The deadline also ends a trickle over TLS (the socket is cut under the TLS layer)."""
+    monkeypatch.setenv("SSL_CERT_FILE", str(certificate))
+    monkeypatch.delenv("SSL_CERT_DIR", raising=False)
+    name = llc[0].name
+    tls_mirror.fault(name, "drip", times=None, delay=0.2, duration=6.0)
+    start = time.monotonic()
+    with pytest.raises(DownloadError, match=rf"{name}: timed out: no complete response within the deadline of 1 s"):
+        download_kepler_lightcurves(KIC, tmp_path, base_url=tls_mirror.base_url, timeout=(2.0, 1.0), retries=0,
+                                    deadline=1.0)
+    assert 1.0 <= time.monotonic() - start < 2.5
+
+
 def test_stale_part_files_are_removed_and_live_ones_kept(mirror, llc, tmp_path):
     """Leftovers of killed downloads go; a fresh one, one locked by a live writer and others' files stay."""
     star = tmp_path / STAR_DIR
