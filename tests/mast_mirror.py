@@ -400,7 +400,7 @@ def self_signed_certificate(directory) -> Path | None:
     made = subprocess.run(
         [openssl, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=localhost",
          "-addext", "subjectAltName=DNS:localhost", "-keyout", str(key), "-out", str(cert)],
-        capture_output=True, timeout=60,
+        capture_output=True, timeout=60, check=False,
     )
     if made.returncode != 0:
         return None
