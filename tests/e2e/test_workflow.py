@@ -40,7 +40,9 @@ def survey(tmp_path_factory):
     rows = [
         {"target": "sim_binary", "source": "simulate", "porb": 100.0, "asini": 60.0, "e": 0.3, "varpi": 2.0, "phi_p": 0.4,
          "quarters": "1-4", "spectrum": "radial3"},
-        {"target": "textstar", "source": "file", "path": str(root / "textstar.txt")},
+        # a mixed table: the file row's format columns must not reach the simulated rows (issue 20)
+        {"target": "textstar", "source": "file", "path": str(root / "textstar.txt"), "time_format": "bkjd",
+         "flux_type": "mag"},
         {"target": "garbage", "source": "file", "path": str(root / "garbage.txt")},
         {"target": "missing", "source": "file", "path": str(root / "nowhere.txt")},
         {"target": "too_short", "source": "file", "path": str(root / "short.txt")},
@@ -228,3 +230,54 @@ def test_html_report_holds_the_figures(survey, tmp_path):
     run_workflow(targets, results, "--report", str(report))
     html = report.read_text(errors="replace")
     assert "survey_limits" in html and "sim_binary_limits" in html and "sim_binary_completeness" in html
+
+
+# --------------------------------------------------------------------------
+# Hostile and unlucky inputs (issue 20)
+# --------------------------------------------------------------------------
+def _snakemake(targets, results, *extra):
+    cmd = [str(SNAKEMAKE), "--cores", "1", *extra, "--config", f"targets={targets}", f"results={results}"]
+    return subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+
+
+def test_a_target_id_that_climbs_out_of_the_results_stops_the_workflow_unwritten(tmp_path):
+    targets = tmp_path / "targets.csv"
+    pd.DataFrame([{"target": "fine", "source": "simulate", "quarters": "1"},
+                  {"target": "../../../../escape_rel", "source": "simulate", "quarters": "1"}]).to_csv(targets, index=False)
+    proc = _snakemake(targets, tmp_path / "deep" / "er" / "results")
+    assert proc.returncode != 0
+    assert "row 2" in proc.stderr and "escape_rel" in proc.stderr and "invalid target id" in proc.stderr
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["targets.csv"]
+
+
+def test_a_survey_where_every_target_fails_still_gets_its_catalogue_and_a_failed_rerun_keeps_it(tmp_path):
+    """No detection limits at all must not cost the catalogue; a corrupt batch file must not delete it."""
+    targets = tmp_path / "targets.csv"
+    pd.DataFrame([{"target": "gone1", "source": "file", "path": str(tmp_path / "nowhere1.txt")},
+                  {"target": "gone2", "source": "file", "path": str(tmp_path / "nowhere2.txt")}]).to_csv(targets, index=False)
+    results = tmp_path / "results"
+    proc = _snakemake(targets, results)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    cat = read_table(results / "catalogue" / "targets.parquet")
+    assert sorted(cat["target"]) == ["gone1", "gone2"] and (cat["status"] == "failed").all()
+    assert (results / "figures" / "survey_limits.png").stat().st_size > 0
+    kept = {p: p.read_bytes() for p in [*(results / "catalogue").iterdir(), results / "figures" / "survey_limits.png"]}
+    # a batch table corrupted after the fact (a full disk, a bad copy): the rerun fails ...
+    (results / "batches" / "0000" / "candidates.parquet").write_bytes(b"PAR1 not really")
+    proc = _snakemake(targets, results)
+    assert proc.returncode != 0 and "candidates.parquet" in proc.stdout + proc.stderr
+    # ... and the previous good catalogue is still there, byte for byte, with no temporary file beside it
+    assert {p: p.read_bytes() for p in kept} == kept
+    assert sorted((results / "catalogue").iterdir()) == sorted(p for p in kept if p.parent.name == "catalogue")
+
+
+def test_validation_paths_with_spaces_and_shell_syntax_are_only_paths(survey, tmp_path):
+    """A config value reaches the shell quoted: a space is part of the path, `$(...)` runs nothing."""
+    targets, results = survey
+    report = tmp_path / "my report" / "validation.md"
+    figures = f"{tmp_path}/figures $(touch {tmp_path}/pwned)"
+    extra = tmp_path / "validation.yaml"
+    extra.write_text(f"validation:\n  report: '{report}'\n  figures: '{figures}'\n")
+    run_workflow(targets, results, "validation", "--configfile", str(extra))
+    assert not (tmp_path / "pwned").exists()
+    assert "hare and hounds" in report.read_text().lower() or report.stat().st_size > 0
