@@ -17,6 +17,7 @@ include: "rules/fit.smk"
 include: "rules/catalogue.smk"
 include: "rules/recovery.smk"
 include: "rules/validation.smk"
+include: "rules/download.smk"
 
 
 rule all:

@@ -153,6 +153,10 @@ properties:
         minimum: 0
         default: 900.0
         description: An unlocked .part file (a killed download's) last written longer ago than this [s] is removed; keep it above timeout.
+      offline:
+        type: boolean
+        default: false
+        description: "Read the cache only, never open a connection: for compute nodes without internet. Fill the cache first on a node with internet (`snakemake download`); a star not in the cache is then a failed row."
   filter:
     type: object
     additionalProperties: false

@@ -16,6 +16,13 @@ download a small manifest (``manifest.json``: file names and SHA-256) is
 written beside the files, so a re-run neither downloads nor lists anything
 and works without network access.
 
+For compute nodes without internet, :func:`download_targets` fills the cache
+for a whole list of stars (on a node with internet; the workflow's
+``download`` target), and ``offline=True`` (setting ``mast.offline``) makes
+:func:`download_kepler_lightcurves` read the cache only: it never opens a
+connection and never writes to the cache, and a star without a complete
+manifest there is an error that says what to run.
+
 Only the standard library is used for HTTP (:mod:`urllib.request`). What a
 server can do to a download is bounded: every request has an overall
 deadline besides the per-read timeout, every response body a size cap
@@ -53,12 +60,14 @@ import urllib.error
 import urllib.parse
 import urllib.request
 import warnings
+from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from html.parser import HTMLParser
 from pathlib import Path
 
+import pandas as pd
 from astropy.io import fits
 
 from phasemod import __version__
@@ -121,6 +130,8 @@ _LLC_NAME = re.compile(r"^kplr(\d{9})-(\d{13})_llc\.fits\Z", re.IGNORECASE | re.
 # Temporary files of this module: mkstemp(prefix=".{name}.", suffix=".part").
 _PART_NAME = re.compile(r"^\..+\.part\Z", re.DOTALL)
 _DIGITS = re.compile(r"[0-9]+\Z")
+# A whole number as pandas writes an integer column that had blanks: "9651065.0".
+_WHOLE = re.compile(r"([0-9]+)(?:\.0*)?\Z", re.ASCII)
 _CHUNK = 1 << 16
 _USER_AGENT = f"phasemod/{__version__} (Kepler light-curve download; Python urllib)"
 
@@ -184,14 +195,16 @@ def normalize_kic(kic) -> int:
     """Return a Kepler ID as a positive int.
 
     Accepts ints, integral floats (as pandas reads a column with blanks) and
-    strings such as ``"9651065"``, ``"KIC 9651065"`` or ``"kplr009651065"``.
+    strings such as ``"9651065"``, ``"9651065.0"``, ``"KIC 9651065"`` or
+    ``"kplr009651065"``.
     """
     value = kic
     if isinstance(kic, str):
         text = re.sub(r"^\s*(kic|kplr)[\s_-]*", "", kic.strip(), flags=re.IGNORECASE)
-        if not text.isdigit():
+        match = _WHOLE.match(text)
+        if not match:
             raise DownloadError(f"not a Kepler ID: {kic!r}")
-        value = int(text)
+        value = int(match.group(1))
     else:
         try:
             as_float = float(kic)
@@ -843,6 +856,7 @@ def download_kepler_lightcurves(
     max_file_mb: float = DEFAULT_MAX_FILE_MB,
     max_backoff: float = DEFAULT_MAX_BACKOFF,
     stale_part_age: float = DEFAULT_STALE_PART_AGE,
+    offline: bool = False,
 ) -> DownloadResult:
     """Fetch all long-cadence light-curve files of one Kepler star.
 
@@ -890,6 +904,12 @@ def download_kepler_lightcurves(
         ``.part`` files in the star's cache directory that are unlocked and
         were last written longer ago than this [s] are removed first
         (:func:`clean_stale_parts`).
+    offline : bool, optional
+        Read the cache only (compute nodes without internet): the files the
+        star's manifest lists and that are intact on disk. No connection is
+        opened and nothing in the cache is written or removed; fill the cache
+        beforehand with :func:`download_targets` (``snakemake download``).
+        The network settings are then unused.
 
     Returns
     -------
@@ -903,6 +923,8 @@ def download_kepler_lightcurves(
         retries, a file arrived corrupt twice, or a response was refused
         (too large, an untrusted certificate, a redirect leaving TLS). The message names the star,
         the URL and the reason; ``exc.result`` holds what was achieved.
+        Offline: the star is not in the cache (no manifest of a complete
+        download) or a file it lists is missing or damaged there.
     """
     kic_int = normalize_kic(kic)
     name9 = f"{kic_int:09d}"
@@ -919,6 +941,10 @@ def download_kepler_lightcurves(
     max_workers = int(max_workers)
     if max_workers < 1:
         raise ValueError("max_workers must be >= 1")
+    if offline:
+        if refresh:
+            raise ValueError("refresh lists the archive again, which offline mode cannot do")
+        return _from_cache(directory, result, note, allow_partial)
     client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
                      max_backoff=max_backoff)
     if float(stale_part_age) < 0:
@@ -997,6 +1023,125 @@ def download_kepler_lightcurves(
             result,
         )
     return result
+
+
+def _from_cache(directory: Path, result: DownloadResult, note, allow_partial: bool) -> DownloadResult:
+    """The offline path of :func:`download_kepler_lightcurves`: the star's verified cache, read only.
+
+    A file counts when it is present and its SHA-256 is the one the manifest
+    recorded after a verified download (else it is checked as FITS, as online).
+    """
+    kic = result.kic
+    advice = "run `snakemake download` on a node with internet first (mast.offline is set)"
+    manifest = _read_manifest(directory)
+    if manifest is None or not manifest["files"]:
+        raise DownloadError(f"KIC {kic}: not in the cache {directory} (no {MANIFEST_NAME}): {advice}", result)
+    if not manifest.get("complete") and not allow_partial:
+        raise DownloadError(
+            f"KIC {kic}: not in the cache {directory}: its last download was incomplete "
+            f"({MANIFEST_NAME} says so): {advice}",
+            result,
+        )
+    names = sorted(manifest["files"])
+    for name in names:
+        path = directory / name
+        reason = None
+        if not path.is_file():
+            reason = "missing from the cache"
+        else:
+            digest = _sha256(path)
+            if manifest["files"][name] != digest:
+                try:
+                    check_kepler_fits(path)
+                except ValueError as exc:
+                    reason = f"damaged in the cache: {exc}"
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            result.failed[name] = reason
+            result.n_failed += 1
+            note(f"FAILED {name}: {reason}")
+    result.paths = [directory / n for n in names if n in result.sha256]
+    note(f"offline: {len(result.paths)} of {len(names)} long-cadence files read from the cache ({directory})")
+    if result.failed and (not allow_partial or not result.paths):
+        first = next(iter(result.failed.items()))
+        raise DownloadError(
+            f"KIC {kic}: not in the cache {directory}: {result.n_failed} of {len(names)} long-cadence "
+            f"files are missing or damaged (first: {first[0]}: {first[1]}): {advice}",
+            result,
+        )
+    return result
+
+
+#: Columns of the table :func:`download_targets` returns.
+REPORT_COLUMNS = ("kic", "files", "downloaded", "status", "reason")
+
+
+def download_targets(kics: Iterable, cache_dir, log=None, **settings) -> pd.DataFrame:
+    """Download every star of a list into the cache, for a later offline survey.
+
+    Meant for a node with internet (a cluster's login node: ``snakemake
+    download``) before a survey on compute nodes that have none
+    (``mast.offline``). Each star is fetched with
+    :func:`download_kepler_lightcurves`, one after the other; a star that
+    fails (not in the archive, the archive failing, a bad Kepler ID, a full
+    disk) is reported and the next one is fetched.
+
+    Parameters
+    ----------
+    kics : iterable
+        Kepler IDs in any form :func:`normalize_kic` accepts; repeats are
+        fetched once.
+    cache_dir : str or pathlib.Path
+        Cache root, as for :func:`download_kepler_lightcurves`.
+    log : callable or logging.Logger, optional
+        Receives progress messages (default: this module's logger).
+    **settings
+        Further keyword arguments of :func:`download_kepler_lightcurves`
+        (the ``mast`` settings but ``cache_dir``). ``offline`` is ignored:
+        this is the step that goes online.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per distinct star, in the order given (columns
+        :data:`REPORT_COLUMNS`): ``kic`` (nullable int; missing where the
+        value is not a Kepler ID), ``files`` (long-cadence files ready in the
+        cache), ``downloaded`` (of those, fetched now), ``status`` (``ok`` or
+        ``failed``) and ``reason`` (empty when ok).
+    """
+    settings = {**settings, "offline": False}
+    sink = _make_sink(log)
+    rows, seen = [], set()
+
+    def row(kic, got, status, reason):
+        files, downloaded = (len(got.paths), got.n_downloaded) if got is not None else (0, 0)
+        rows.append({"kic": kic, "files": files, "downloaded": downloaded, "status": status, "reason": reason})
+
+    for value in kics:
+        try:
+            kic = normalize_kic(value)
+        except DownloadError as exc:
+            row(None, None, "failed", str(exc))
+            continue
+        if kic in seen:
+            continue
+        seen.add(kic)
+        try:
+            got = download_kepler_lightcurves(kic, cache_dir, log=log, **settings)
+        except DownloadError as exc:
+            row(kic, exc.result, "failed", str(exc))
+        # Anything else (a full disk, a bug) is also that star's row: the other stars still get fetched.
+        except Exception as exc:  # noqa: BLE001
+            row(kic, None, "failed", f"{type(exc).__name__}: {exc}")
+        else:
+            row(kic, got, "ok", "; ".join(f"{n}: {r}" for n, r in got.failed.items()))
+    table = pd.DataFrame(rows, columns=list(REPORT_COLUMNS))
+    table = table.astype({"kic": "Int64", "files": "int64", "downloaded": "int64", "status": str, "reason": str})
+    failed = table["status"] == "failed"
+    sink(f"download: {int((~failed).sum())} of {len(table)} stars in the cache {cache_dir}, {int(failed.sum())} failed")
+    return table
 
 
 def _make_sink(log):

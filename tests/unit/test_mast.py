@@ -9,9 +9,11 @@ from __future__ import annotations
 import email.utils
 import fcntl
 import hashlib
+import json
 import os
 import shutil
 import signal
+import socket
 import ssl
 import subprocess
 import sys
@@ -19,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from astropy.io import fits
 
@@ -27,12 +30,15 @@ from mast_mirror import MastMirror, build_mirror, fake_lightcurve, self_signed_c
 
 from phasemod.io import read_lightcurve  # noqa: E402
 from phasemod.io.canonical import LightCurveError  # noqa: E402
+from phasemod.survey.stages import ingest_batch  # noqa: E402
 from phasemod.io.mast import (  # noqa: E402
     DEFAULT_BASE_URL,
     MANIFEST_NAME,
+    REPORT_COLUMNS,
     DownloadError,
     check_kepler_fits,
     download_kepler_lightcurves,
+    download_targets,
     kic9,
     normalize_kic,
     parse_listing,
@@ -617,3 +623,134 @@ def test_part_file_of_a_killed_download_is_cleaned_by_the_next(mirror, llc, tmp_
     result = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, stale_part_age=0.0, **FAST)
     assert not parts[0].exists() and leftovers(star) == []
     assert (result.n_cached, result.n_downloaded) == (3, 0)
+
+
+# ---------------------------------------------------------------------------
+# Offline compute nodes (issue 16): fill the cache on a login node, read it only on the nodes
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture
+def closed_port():
+    """A 127.0.0.1 port bound but not listening: a connection to it is refused at once."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    yield sock.getsockname()[1]
+    sock.close()
+
+
+@pytest.fixture
+def no_network(monkeypatch):
+    """Record (and refuse) every attempt to open a connection from now on."""
+    attempts = []
+
+    def refuse(*args, **kwargs):
+        attempts.append(args)
+        raise AssertionError(f"offline mode opened a connection: {args}")
+
+    monkeypatch.setattr(socket.socket, "connect", refuse)
+    monkeypatch.setattr(socket.socket, "connect_ex", refuse)
+    monkeypatch.setattr(socket, "create_connection", refuse)
+    return attempts
+
+
+_REAL_CONNECT, _REAL_CONNECT_EX, _REAL_CREATE = socket.socket.connect, socket.socket.connect_ex, socket.create_connection
+
+
+def fill_cache(mirror, cache):
+    """Download KIC into ``cache`` as the login node does: with the network guard lifted for the while."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(socket.socket, "connect", _REAL_CONNECT)
+        mp.setattr(socket.socket, "connect_ex", _REAL_CONNECT_EX)
+        mp.setattr(socket, "create_connection", _REAL_CREATE)
+        return download_kepler_lightcurves(KIC, cache, base_url=mirror.base_url, **FAST)
+
+
+def tree(directory: Path) -> dict:
+    """File name -> (size, mtime) of everything under a directory: what "read only" leaves unchanged."""
+    return {str(p): (p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(directory.rglob("*"))}
+
+
+def test_offline_node_reads_the_downloaded_cache_and_opens_no_connection(mirror, llc, tmp_path, closed_port,
+                                                                         no_network):
+    online = fill_cache(mirror, tmp_path)
+    before = tree(tmp_path)
+    mirror.reset_counts()
+    connections = mirror.connections
+    # the node has no route to the archive: the configured address refuses every connection
+    offline = download_kepler_lightcurves(KIC, tmp_path, base_url=f"http://127.0.0.1:{closed_port}/x", offline=True,
+                                          **FAST)
+    assert no_network == [] and mirror.records == [] and mirror.connections == connections
+    assert offline.paths == online.paths and offline.sha256 == online.sha256
+    assert (offline.n_downloaded, offline.n_cached, offline.n_failed) == (0, 3, 0)
+    assert tree(tmp_path) == before  # nothing written, not even the manifest
+    lc = read_lightcurve([str(p) for p in offline.paths])
+    assert len(lc) == 600
+
+
+def test_offline_star_not_in_the_cache_fails_at_once_and_says_what_to_run(tmp_path, no_network):
+    start = time.monotonic()
+    with pytest.raises(DownloadError, match=r"KIC 9651065: not in the cache .*009651065.*"
+                                            r"run `snakemake download` on a node with internet first") as err:
+        download_kepler_lightcurves(KIC, tmp_path / "cache", offline=True, **FAST)
+    assert time.monotonic() - start < 1.0  # no retries, no timeouts waited for
+    assert isinstance(err.value, LightCurveError) and err.value.result.paths == []
+    assert no_network == [] and not (tmp_path / "cache").exists()
+
+
+def test_offline_lost_damaged_or_incomplete_cache_is_an_error_never_a_download(mirror, llc, tmp_path, no_network):
+    cache = tmp_path / "cache"
+    fill_cache(mirror, cache)
+    star = cache / "009651065"
+    (star / llc[0].name).unlink()
+    damaged = star / llc[1].name
+    damaged.write_bytes(b"damaged" * 1000)
+    with pytest.raises(DownloadError, match=rf"not in the cache .*2 of 3 .*{llc[0].name}: missing from the cache"
+                                            r".*snakemake download"):
+        download_kepler_lightcurves(KIC, cache, offline=True)
+    assert damaged.read_bytes() == b"damaged" * 1000  # read only: not removed, for `snakemake download` to mend
+    # a star whose last download failed half-way is not taken for a complete one ...
+    manifest = json.loads((star / MANIFEST_NAME).read_text())
+    (star / MANIFEST_NAME).write_text(json.dumps({**manifest, "complete": False}))
+    with pytest.raises(DownloadError, match=r"not in the cache .*incomplete"):
+        download_kepler_lightcurves(KIC, cache, offline=True)
+    # ... unless the survey accepts partial stars: then the one intact quarter is read
+    partial = download_kepler_lightcurves(KIC, cache, offline=True, allow_partial=True)
+    assert [p.name for p in partial.paths] == [llc[2].name] and partial.n_failed == 2
+    assert no_network == []
+
+
+
+
+def test_download_targets_fetches_every_star_and_never_stops_at_a_bad_one(mirror, mirror_files, tmp_path):
+    mirror.fault("006780873", "status", times=None, code=500)  # this star's listing keeps failing
+    kics = ["not a kic", KIC_MANY, 1, f"{KIC}.0", KIC]  # 1: not in the archive; KIC twice
+    report = download_targets(kics, tmp_path, base_url=mirror.base_url, **{**FAST, "retries": 0, "offline": True})
+    assert list(report.columns) == list(REPORT_COLUMNS)
+    assert report["kic"].tolist()[1:] == [KIC_MANY, 1, KIC]  # one row per star, in the order given
+    assert report["status"].tolist() == ["failed", "failed", "failed", "ok"], report["reason"].tolist()
+    assert "not a Kepler ID" in report["reason"][0] and "HTTP 500" in report["reason"][1]
+    assert "HTTP 404" in report["reason"][2] and report["reason"][3] == ""
+    assert report["files"].tolist() == [0, 0, 0, 3] and report["downloaded"].tolist() == [0, 0, 0, 3]
+    # the stars after the failures are in the cache (`offline` is ignored: this is the step that goes online)
+    assert sorted(p.name for p in (tmp_path / "009651065").glob("*_llc.fits")) == [p.name for p in mirror_files[1][KIC]]
+    again = download_targets([KIC], tmp_path, base_url=mirror.base_url, **FAST)
+    assert again["downloaded"].tolist() == [0] and again["files"].tolist() == [3]
+
+
+def test_offline_survey_ingest_reads_cached_stars_and_fails_an_uncached_one_alone(mirror, tmp_path, closed_port,
+                                                                                  no_network):
+    cache = tmp_path / "cache"
+    fill_cache(mirror, cache)
+    targets = pd.DataFrame([{"target": "cached", "source": "mast", "kic": str(KIC)},
+                            {"target": "forgotten", "source": "mast", "kic": str(KIC_MANY)}])
+    config = {"targets": "t.csv", "results": "r",
+              "mast": {"cache_dir": str(cache), "base_url": f"http://127.0.0.1:{closed_port}/x", "offline": True}}
+    lightcurves, _, status = ingest_batch(targets, config)
+    status = status.set_index("target")
+    assert status.loc["cached", "status"] != "failed", status.loc["cached", "reason"]
+    assert status.loc["forgotten", "status"] == "failed"
+    assert "KIC 6780873: not in the cache" in status.loc["forgotten", "reason"]
+    assert "snakemake download" in status.loc["forgotten", "reason"]
+    assert set(lightcurves["target"]) == {"cached"} and (lightcurves["target"] == "cached").sum() == 600
+    assert no_network == []
