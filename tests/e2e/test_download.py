@@ -25,7 +25,7 @@ NOT_ARCHIVED = 1  # no such star: the download reports it, the survey fails it a
 
 def snakemake(*args, results: Path, targets: Path):
     cmd = [str(SNAKEMAKE), "--cores", "1", *args, "--config", f"targets={targets}", f"results={results}"]
-    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc.stdout + proc.stderr
 

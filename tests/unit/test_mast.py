@@ -30,7 +30,6 @@ from mast_mirror import MastMirror, build_mirror, fake_lightcurve, self_signed_c
 
 from phasemod.io import read_lightcurve  # noqa: E402
 from phasemod.io.canonical import LightCurveError  # noqa: E402
-from phasemod.survey.stages import ingest_batch  # noqa: E402
 from phasemod.io.mast import (  # noqa: E402
     DEFAULT_BASE_URL,
     MANIFEST_NAME,
@@ -44,6 +43,7 @@ from phasemod.io.mast import (  # noqa: E402
     parse_listing,
     target_url,
 )
+from phasemod.survey.stages import ingest_batch  # noqa: E402
 
 LEGACY_FITS = Path(__file__).resolve().parents[2] / "data" / "examples" / "kplr000757076-2009166043257_llc.fits"
 
