@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from phasemod.survey.targets import batch_members
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -19,7 +21,8 @@ def main():
     batch = int(sys.argv[2]) if len(sys.argv) > 2 else 25
     with tempfile.TemporaryDirectory() as tmp:
         targets = Path(tmp) / "targets.csv"
-        pd.DataFrame({"target": [f"hare{i:05d}" for i in range(n)], "source": "simulate"}).to_csv(targets, index=False)
+        table = pd.DataFrame({"target": [f"hare{i:05d}" for i in range(n)], "source": "simulate"})
+        table.to_csv(targets, index=False)
         cmd = [str(Path(sys.executable).parent / "snakemake"), "-n", "--quiet", "all", "--config",
                f"targets={targets}", f"results={tmp}/results", f"batch_size={batch}"]
         start = time.perf_counter()
@@ -27,7 +30,7 @@ def main():
         elapsed = time.perf_counter() - start
     if proc.returncode:
         sys.exit(proc.stderr)
-    n_batches = -(-n // batch)
+    n_batches = len(batch_members(table, batch))  # keyed by target id: those that hold a target
     print(f"{n} targets, batch size {batch}: {n_batches} batches, {4 * n_batches + 2} jobs; dry run {elapsed:.1f} s")
 
 

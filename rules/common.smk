@@ -1,6 +1,11 @@
 # Settings, targets table and batching shared by every stage.
 from phasemod.config import settings
-from phasemod.survey.targets import batch_rv_files, n_batches, read_targets
+from phasemod.survey.targets import (
+    batch_members,
+    batch_rv_files,
+    read_targets,
+    write_batch_tables,
+)
 
 
 configfile: "config/config.yaml"
@@ -20,7 +25,14 @@ TARGETS = read_targets(config["targets"])
 HAS_SIMULATED = (
     bool((TARGETS["source"] == "simulate").any()) if "source" in TARGETS else False
 )
-BATCHES = [f"{i:04d}" for i in range(n_batches(TARGETS, config["batch_size"]))]
+# Batches are keyed by target id (phasemod.survey.targets.batch_of), and each
+# batch's rows go to its own table, written only when they changed: a batch's
+# jobs take that table as input, so adding, removing or reordering rows reruns
+# only the batches whose rows changed (README "Running a survey").
+BATCH_TARGETS = batch_members(TARGETS, config["batch_size"])
+BATCHES = write_batch_tables(
+    config["targets"], f"{RESULTS}/batches", config["batch_size"]
+)
 
 
 def batch_path(name):
@@ -28,6 +40,11 @@ def batch_path(name):
     return f"{RESULTS}/batches/{{batch}}/{name}"
 
 
-def batch_files(name):
-    """Every batch's Parquet table ``name`` (input of the catalogue)."""
-    return expand(f"{RESULTS}/batches/{{batch}}/{name}.parquet", batch=BATCHES)
+def batch_targets(wildcards):
+    """The rows of the batch ``wildcards.batch`` (none for a batch not in the survey)."""
+    return BATCH_TARGETS.get(wildcards.batch, TARGETS.iloc[:0])
+
+
+def batch_files(name, suffix=".parquet"):
+    """Every batch's table ``name`` (input of the catalogue)."""
+    return expand(f"{RESULTS}/batches/{{batch}}/{name}{suffix}", batch=BATCHES)

@@ -1,6 +1,6 @@
 rule detect:
     input:
-        targets=config["targets"],
+        targets=batch_path("targets.csv"),
         timedelays=batch_path("timedelays.parquet"),
         status=batch_path("status_timedelays.parquet"),
         lightcurves=batch_path("filtered.parquet"),

@@ -1,11 +1,11 @@
 rule fit:
     input:
-        targets=config["targets"],
+        targets=batch_path("targets.csv"),
         timedelays=batch_path("timedelays.parquet"),
         detections=batch_path("detections.parquet"),
         status=batch_path("status_detect.parquet"),
         simulated_rvs=batch_path("simulated_rvs.parquet"),
-        rv=lambda wc: batch_rv_files(TARGETS, wc.batch, config["batch_size"]),
+        rv=lambda wc: batch_rv_files(batch_targets(wc)),
     output:
         candidates=batch_path("candidates.parquet"),
         status=batch_path("status_fit.parquet"),

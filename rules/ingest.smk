@@ -1,6 +1,6 @@
 rule ingest:
     input:
-        targets=config["targets"],
+        targets=batch_path("targets.csv"),
     output:
         lightcurves=batch_path("lightcurves.parquet"),
         rvs=batch_path("simulated_rvs.parquet"),
@@ -11,7 +11,6 @@ rule ingest:
         f"{RESULTS}/benchmarks/ingest/{{batch}}.tsv"
     params:
         seed=config["seed"],
-        batch_size=config["batch_size"],
         simulate=config["simulate"],
         ingest=config["ingest"],
         mast=config["mast"],

@@ -1,6 +1,7 @@
 rule recovery:
     input:
-        targets=config["targets"],
+        # the batches' rows, not the table: reordering its rows reruns nothing
+        targets=batch_files("targets", ".csv"),
         catalogue=f"{RESULTS}/catalogue/targets.parquet",
         candidates=f"{RESULTS}/catalogue/candidates.parquet",
     output:

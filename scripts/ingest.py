@@ -3,13 +3,13 @@
 from phasemod.provenance import provenance
 from phasemod.survey import stages
 from phasemod.survey.batch import setup_logging
-from phasemod.survey.targets import batch_slice, read_targets
+from phasemod.survey.targets import read_targets
 from phasemod.tables import write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
 config = dict(sm.params.items())
-targets = batch_slice(read_targets(sm.input.targets), sm.wildcards.batch, config["batch_size"])
+targets = read_targets(sm.input.targets)  # this batch's rows only (rules/common.smk)
 lightcurves, rvs, status = stages.ingest_batch(targets, config)
 prov = provenance(config, stage="ingest", batch=sm.wildcards.batch)
 write_table(lightcurves, sm.output.lightcurves, prov)

@@ -1,5 +1,7 @@
 """Workflow wrapper: compare the catalogues with the simulated targets' truth (phasemod.validation.scoring)."""
 
+import pandas as pd
+
 from phasemod.provenance import provenance
 from phasemod.survey.batch import setup_logging
 from phasemod.survey.targets import read_targets
@@ -8,7 +10,8 @@ from phasemod.validation import scoring
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-targets = read_targets(sm.input.targets)
+# every batch's rows: the whole survey
+targets = pd.concat([read_targets(p) for p in sm.input.targets], ignore_index=True)
 table = scoring.recovery_table(targets, read_table(sm.input.catalogue), read_table(sm.input.candidates))
 write_table(table, sm.output.table, provenance(stage="recovery"), scoring.RECOVERY_COLUMNS)
 lines = scoring.summary_lines(table)

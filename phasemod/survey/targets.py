@@ -4,8 +4,14 @@ Columns (README "Targets table"): ``target`` (unique id), ``source``
 (``simulate``, ``file`` or ``mast``), ``path``, ``kic``, ``rv_path``,
 ``rv2_path``, ``time_format``, ``flux_type``, ``m1`` [Msun], ``pulsators``
 and the simulator's columns.  The workflow (``rules/common.smk``) and every
-script read it with :func:`read_targets`, so every stage sees the same rows
-in the same batches.
+script read it with :func:`read_targets`.
+
+Batches are keyed by target id (:func:`batch_of`): a target's batch depends
+on its id and on the number of batches (:func:`batch_count`, a power of two
+that changes only when the survey doubles), never on its row, so adding,
+removing or reordering rows leaves every other target where it was.  The
+workflow writes each batch's rows to its own table
+(:func:`write_batch_tables`), the only targets input of the batch's jobs.
 
 The table is read as data: no comment character inside it (``HD#123`` is an
 id, ``/data/run#2/lc.txt`` a path), no guessing of missing values (``NA``,
@@ -17,7 +23,9 @@ lines starting with ``#`` *before the header* are documentation and skipped.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import io
+import os
 import re
 from pathlib import Path
 
@@ -34,8 +42,11 @@ __all__ = [
     "BOOLEAN_COLUMNS",
     "check_target_id",
     "read_targets",
-    "batch_slice",
-    "n_batches",
+    "batch_count",
+    "batch_of",
+    "batch_name",
+    "batch_members",
+    "write_batch_tables",
     "primary_masses",
     "rv_paths",
     "batch_rv_files",
@@ -126,28 +137,8 @@ def _boolean(text):
     raise ValueError(text)
 
 
-def read_targets(path) -> pd.DataFrame:
-    """The targets table at ``path`` (CSV), read as data and checked.
-
-    Leading lines starting with ``#`` (before the header) are documentation
-    and skipped; nothing else is: a ``#`` anywhere else is part of its cell.
-    Every cell is read as text (no NA guessing: an empty cell is ``""``,
-    ``NA`` is the text ``NA``); :data:`NUMERIC_COLUMNS` are then parsed as
-    numbers (empty = NaN) and :data:`BOOLEAN_COLUMNS` as true/false.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per target, in the table's order.
-
-    Raises
-    ------
-    TargetsError
-        No ``target`` column; an invalid id (:func:`check_target_id`, the
-        error names the line); duplicate ids, also ids that differ only in
-        upper/lower case (their files would collide on a case-insensitive
-        file system); a numeric or boolean cell that is not one.
-    """
+def _read_cells(path) -> pd.DataFrame:
+    """The targets table at ``path`` as text cells, ids checked (see :func:`read_targets`)."""
     text = Path(path).read_text(encoding="utf-8")
     skipped = _documentation_lines(text)
     body = "".join(text.splitlines(keepends=True)[skipped:])
@@ -170,6 +161,32 @@ def read_targets(path) -> pd.DataFrame:
     if clash.any():
         raise TargetsError(f"targets table {path}: target ids that differ only in case (their files would "
                            f"overwrite each other on a case-insensitive disk): {sorted(table.loc[clash, 'target'])}")
+    return table
+
+
+def read_targets(path) -> pd.DataFrame:
+    """The targets table at ``path`` (CSV), read as data and checked.
+
+    Leading lines starting with ``#`` (before the header) are documentation
+    and skipped; nothing else is: a ``#`` anywhere else is part of its cell.
+    Every cell is read as text (no NA guessing: an empty cell is ``""``,
+    ``NA`` is the text ``NA``); :data:`NUMERIC_COLUMNS` are then parsed as
+    numbers (empty = NaN) and :data:`BOOLEAN_COLUMNS` as true/false.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per target, in the table's order.
+
+    Raises
+    ------
+    TargetsError
+        No ``target`` column; an invalid id (:func:`check_target_id`, the
+        error names the line); duplicate ids, also ids that differ only in
+        upper/lower case (their files would collide on a case-insensitive
+        file system); a numeric or boolean cell that is not one.
+    """
+    table = _read_cells(path)
     for column in NUMERIC_COLUMNS:
         if column in table:
             # pandas picks int64 for whole numbers and float64 (NaN where empty) otherwise
@@ -181,16 +198,134 @@ def read_targets(path) -> pd.DataFrame:
     return table
 
 
-def n_batches(targets: pd.DataFrame, batch_size: int) -> int:
-    """Number of workflow batches of ``batch_size`` targets (at least one)."""
-    return max(1, -(-len(targets) // int(batch_size)))
+def batch_count(n_targets: int, batch_size: int) -> int:
+    """Number of workflow batches of a survey of ``n_targets`` targets.
+
+    The smallest power of two that is at least ``ceil(n_targets / batch_size)``
+    (and at least one).  It changes only when the survey doubles, so adding
+    stars moves no target to another batch until then.
+
+    Parameters
+    ----------
+    n_targets : int
+        Rows of the targets table.
+    batch_size : int
+        Wanted targets per batch (config ``batch_size``).
+
+    Returns
+    -------
+    int
+        A power of two.  Batches hold on average between ``batch_size / 2``
+        and ``batch_size`` targets (about 0.7 ``batch_size`` over a range of
+        survey sizes); the hash spreads them with a scatter of about the square
+        root of that, so a batch may hold somewhat more than ``batch_size``.
+    """
+    needed = max(1, -(-int(n_targets) // int(batch_size)))
+    return 1 << (needed - 1).bit_length()
 
 
-def batch_slice(targets: pd.DataFrame, batch: str, batch_size: int) -> pd.DataFrame:
-    """Rows of the targets table that belong to batch number ``batch`` ("0003" -> rows 30-39 for size 10)."""
-    k = int(batch)
-    return targets.iloc[k * batch_size : (k + 1) * batch_size]
+def batch_of(target: str, n_batches: int) -> int:
+    """Batch number of ``target`` among ``n_batches`` batches, from its id alone.
 
+    The first 8 bytes of the SHA-256 digest of the id (UTF-8) modulo
+    ``n_batches``: the same on every machine and Python run (unlike the salted
+    built-in ``hash``).  With ``n_batches`` a power of two, doubling it splits
+    each batch in two (batch ``b`` goes to ``b`` or ``b + n_batches``).
+
+    Parameters
+    ----------
+    target : str
+        A target id (:func:`check_target_id`).
+    n_batches : int
+        Number of batches (:func:`batch_count`), at least one.
+
+    Returns
+    -------
+    int
+        In ``0 .. n_batches - 1``.
+    """
+    digest = hashlib.sha256(check_target_id(target).encode("utf-8")).digest()
+    return int.from_bytes(digest[:8], "big") % int(n_batches)
+
+
+def batch_name(number: int) -> str:
+    """The name of batch ``number`` in file paths and the ``batch`` wildcard (``3`` -> ``"0003"``)."""
+    return f"{int(number):04d}"
+
+
+def batch_members(targets: pd.DataFrame, batch_size: int) -> dict:
+    """The rows of each workflow batch.
+
+    Parameters
+    ----------
+    targets : pandas.DataFrame
+        The targets table (a ``target`` column of checked ids).
+    batch_size : int
+        Wanted targets per batch (:func:`batch_count`).
+
+    Returns
+    -------
+    dict
+        ``{batch name: rows}`` for the batches that hold a target, in batch
+        order; each batch's rows keep the table's order.  Every target is in
+        exactly one batch.  An empty table is one empty batch ``"0000"``.
+    """
+    if not len(targets):
+        return {batch_name(0): targets}
+    n = batch_count(len(targets), batch_size)
+    numbers = np.array([batch_of(t, n) for t in targets["target"]])
+    return {batch_name(k): targets[numbers == k] for k in np.unique(numbers)}
+
+
+def _same_rows(a: pd.DataFrame, b: pd.DataFrame) -> bool:
+    """Whether two text tables hold the same rows, whatever the order of rows and columns."""
+    if set(a.columns) != set(b.columns):
+        return False
+    columns = sorted(a.columns)
+
+    def canonical(t):
+        return t[columns].sort_values("target").reset_index(drop=True)
+
+    return canonical(a).equals(canonical(b))
+
+
+def write_batch_tables(path, directory, batch_size: int) -> list:
+    """Write each batch's rows of the targets table at ``path`` to ``{directory}/{batch}/targets.csv``.
+
+    A batch's file is the only targets input of its jobs, so it is written
+    only when its rows changed: a batch whose rows are the same (in any order)
+    keeps its file and modification time, and Snakemake reruns nothing of it.
+    The cells are copied as text, exactly as in the table (the documentation
+    lines above the header are left out).  Each file is replaced atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The survey's targets table (CSV, :func:`read_targets`).
+    directory : str or pathlib.Path
+        Folder of the batch folders (``{results}/batches``).
+    batch_size : int
+        Wanted targets per batch (:func:`batch_count`).
+
+    Returns
+    -------
+    list of str
+        The batch names (:func:`batch_members`), in order.
+    """
+    batches = batch_members(_read_cells(path), batch_size)
+    for name, rows in batches.items():
+        out = Path(directory) / name / "targets.csv"
+        try:
+            if _same_rows(_read_cells(out), rows):
+                continue
+        except (OSError, ValueError):  # not there yet, or unreadable: write it
+            pass
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the workflow is parsed by every cluster job too: a private temporary name, then one rename
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        rows.to_csv(tmp, index=False)
+        os.replace(tmp, out)
+    return list(batches)
 
 def primary_masses(targets: pd.DataFrame, default: float) -> dict:
     """``{target: m1 [Msun]}``: the table's ``m1`` where given and finite, else ``default``."""
@@ -209,15 +344,15 @@ def rv_paths(targets: pd.DataFrame) -> dict:
             for row in targets.to_dict("records")}
 
 
-def batch_rv_files(targets: pd.DataFrame, batch: str, batch_size: int) -> list:
-    """Existing RV files of one workflow batch's targets.
+def batch_rv_files(targets: pd.DataFrame) -> list:
+    """Existing RV files of one workflow batch's targets (its rows, :func:`batch_members`).
 
     The fit rule lists them as inputs, so a changed RV file reruns the fit.
     Missing files are left out: they fail their own target with a clear
     reason in the fit stage instead of stopping the workflow.
     """
     files = set()
-    for paths in rv_paths(batch_slice(targets, batch, batch_size)).values():
+    for paths in rv_paths(targets).values():
         files.update(p for p in paths.values() if p and Path(p).is_file())
     return sorted(files)
 

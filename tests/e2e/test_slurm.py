@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from phasemod.survey.targets import batch_members
 from phasemod.tables import read_table
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,7 +27,7 @@ PROFILE = yaml.safe_load((PROFILE_DIR / "config.yaml").read_text())
 GROUP = "survey_batch"
 BATCH_SIZE = 2
 
-# Two binaries and two single stars, 3 quarters each (~200 d): two batches.
+# Two binaries and two single stars, 3 quarters each (~200 d): two batches (by target id).
 TARGETS = pd.DataFrame(
     [
         {"target": "slurm_bin_a", "porb": 40.0, "asini": 60.0, "e": 0.1, "varpi": 1.0, "phi_p": 0.2},
@@ -121,7 +122,8 @@ def test_every_job_ran_as_a_slurm_job(two_runs):
     submitted = dict(re.findall(r"submitted with SLURM jobid (\d+) \(log: (\S+?)\)\.?$", output, flags=re.M))
     # one job per group of batches, plus one per all-batch rule (catalogue,
     # recovery): not one per stage and batch
-    n_batches = math.ceil(len(TARGETS) / BATCH_SIZE)
+    batches = list(batch_members(TARGETS, BATCH_SIZE))
+    n_batches = len(batches)
     n_global = sum(not per_batch for per_batch in workflow_rules().values())
     assert len(submitted) == math.ceil(n_batches / PROFILE["group-components"][GROUP]) + n_global, output[-3000:]
 
@@ -144,7 +146,6 @@ def test_every_job_ran_as_a_slurm_job(two_runs):
             batch = re.search(r"wildcards: batch=(\d+)", body)
             ran.add((name, batch.group(1) if batch else None))
     rules = workflow_rules()
-    batches = [f"{b:04d}" for b in range(n_batches)]
     expected = {(name, b) for name, per_batch in rules.items() if per_batch for b in batches}
     expected |= {(name, None) for name, per_batch in rules.items() if not per_batch}
     assert ran == expected

@@ -10,6 +10,7 @@ import pytest
 
 from phasemod.simulate import simulate_star
 from phasemod.simulate.writers import write_text_lightcurve
+from phasemod.survey.targets import batch_members
 from phasemod.tables import read_table
 
 REPO = Path(__file__).resolve().parents[2]
@@ -23,6 +24,23 @@ def run_workflow(targets: Path, results: Path, *extra, batch_size=3):
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
+
+
+def batch_with(targets: Path, target: str, batch_size=3) -> str:
+    """The batch that ``target`` of the table ``targets`` falls in."""
+    batches = batch_members(pd.read_csv(targets, dtype=str), batch_size)
+    return next(name for name, rows in batches.items() if target in set(rows["target"]))
+
+
+def planned_jobs(proc) -> set:
+    """``{(rule, batch or None)}`` of the jobs a dry run (``-n``) would run."""
+    text = proc.stdout + proc.stderr
+    blocks = re.split(r"^(?:local)?rule (\w+):$", text, flags=re.M)
+    jobs = set()
+    for name, body in zip(blocks[1::2], blocks[2::2]):
+        batch = re.search(r"wildcards: batch=(\d+)", body)
+        jobs.add((name, batch.group(1) if batch else None))
+    return jobs
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +75,7 @@ def survey(tmp_path_factory):
 
 
 def test_every_target_gets_exactly_one_row_with_a_reason(survey):
-    _, results = survey
+    targets, results = survey
     cat = read_table(results / "catalogue" / "targets.parquet").set_index("target")
     assert sorted(cat.index) == sorted(["sim_binary", "textstar", "garbage", "missing", "too_short", "sim_single", "bad_source"])
     for binary in ("sim_binary", "textstar"):
@@ -72,10 +90,11 @@ def test_every_target_gets_exactly_one_row_with_a_reason(survey):
     cells = read_table(results / "catalogue" / "completeness.parquet")
     assert set(cells["target"]) == {"sim_binary", "textstar", "sim_single"}
     assert (results / "figures" / "survey_limits.png").stat().st_size > 0
-    assert (results / "figures" / "batches" / "0000" / "sim_binary_limits.png").exists()
+    assert (results / "figures" / "batches" / batch_with(targets, "sim_binary") / "sim_binary_limits.png").exists()
     # every fitted binary gets its orbit figure (delays and predicted RVs against time and phase)
     for binary in ("sim_binary", "textstar"):
-        assert (results / "figures" / "orbits" / "0000" / f"{binary}_orbit.png").stat().st_size > 0
+        orbit = results / "figures" / "orbits" / batch_with(targets, binary) / f"{binary}_orbit.png"
+        assert orbit.stat().st_size > 0
     figs = pd.concat([read_table(f) for f in (results / "batches").glob("*/status_figures.parquet")])
     assert set(figs["target"]) == {"sim_binary", "textstar", "sim_single"} and (figs["status"] == "ok").all()
     for bad, words in [("garbage", "garbage.txt"), ("missing", "nowhere.txt"), ("too_short", "span"), ("bad_source", "telescope")]:
@@ -133,7 +152,8 @@ def test_killed_run_restarts_without_redoing_finished_batches(tmp_path):
     cmd = [str(SNAKEMAKE), "--cores", "1", "--config", f"targets={targets}", f"results={results}", "batch_size=1"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     # A job's benchmark file appears once the job has finished.
-    first = results / "benchmarks" / "timedelays" / "0000.tsv"
+    batch = batch_with(targets, "k0", batch_size=1)
+    first = results / "benchmarks" / "timedelays" / f"{batch}.tsv"
     deadline = time.time() + 300
     while not first.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
@@ -142,8 +162,8 @@ def test_killed_run_restarts_without_redoing_finished_batches(tmp_path):
     proc.wait()
     assert first.exists(), "the first batch should have finished before the kill"
     assert not (results / "catalogue" / "targets.parquet").exists(), "the run should have been cut short"
-    finished = {p: p.stat().st_mtime_ns for p in (results / "batches" / "0000").glob("*.parquet")}
-    # every stage of batch 0000 up to the time delays
+    finished = {p: p.stat().st_mtime_ns for p in (results / "batches" / batch).glob("*.parquet")}
+    # every stage of that batch up to the time delays
     assert {p.stem for p in finished} == {"lightcurves", "simulated_rvs", "status_ingest", "filtered", "status_filter",
                                           "frequencies", "status_frequencies", "timedelays", "timedelay_info",
                                           "status_timedelays"}
@@ -193,6 +213,42 @@ def test_changing_a_science_parameter_reruns_only_what_depends_on_it(survey, tmp
     proc = run_workflow(targets, results, "-n", "--configfile", str(extra))
     jobs = set(re.findall(r"^(?:local)?rule (\w+):", proc.stdout + proc.stderr, flags=re.M))
     assert jobs == {"detect", "fit", "catalogue", "recovery", "all"}, jobs
+
+
+PER_BATCH = ("ingest", "filter", "frequencies", "timedelays", "detect", "fit")
+
+
+def test_adding_stars_reruns_only_their_batches_and_reordering_reruns_nothing(tmp_path):
+    """Issue 16, item 4: batches keyed by target id, each depending on its own rows only."""
+    def star(target):
+        return {"target": target, "source": "simulate", "quarters": "1-2", "spectrum": "radial3"}
+
+    old = [f"inc_{i}" for i in range(6)]
+    targets, results = tmp_path / "targets.csv", tmp_path / "results"
+    pd.DataFrame([star(t) for t in old]).to_csv(targets, index=False)
+    run_workflow(targets, results, batch_size=2)
+    before = set(batch_members(pd.read_csv(targets), 2))
+    stamps = {p: p.stat().st_mtime_ns for p in (results / "batches").rglob("*") if p.is_file()}
+
+    # the same rows in another order: the batches keep their rows and their files, nothing to run
+    pd.DataFrame([star(t) for t in old[::-1]]).to_csv(targets, index=False)
+    jobs = planned_jobs(run_workflow(targets, results, "-n", batch_size=2))
+    assert not jobs, jobs  # not even the catalogue: no batch file changed
+
+    # two more stars (8 targets, still 4 batches): only the batches they fall in, and the merge
+    new = ["added_1", "added_2"]
+    pd.DataFrame([star(t) for t in old[:3] + new[:1] + old[3:] + new[1:]]).to_csv(targets, index=False)
+    touched = {batch_with(targets, t, batch_size=2) for t in new}
+    after = set(batch_members(pd.read_csv(targets), 2))
+    assert before - touched and after == before | touched  # some batches untouched, none reshuffled
+    jobs = planned_jobs(run_workflow(targets, results, "-n", batch_size=2))
+    expected = {(rule, b) for rule in PER_BATCH for b in touched}
+    assert jobs == expected | {("catalogue", None), ("recovery", None), ("all", None)}, sorted(jobs, key=str)
+    print(f"{len(old)} stars in {len(before)} batches; +2 stars in {sorted(touched)}: {len(jobs)} jobs planned")
+    # the untouched batches' files were not rewritten (their targets tables included)
+    for path, stamp in stamps.items():
+        if path.parent.name not in touched:
+            assert path.stat().st_mtime_ns == stamp, path
 
 
 def test_kepler_survey_from_mast_through_a_loopback_archive(tmp_path, monkeypatch):

@@ -1,5 +1,7 @@
 """The targets table: read once, checked once, and the per-target values the stages take from it."""
 
+import os
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -9,10 +11,12 @@ from phasemod.survey import stages
 from phasemod.survey.sources import load_target, simulator_spec
 from phasemod.survey.targets import (
     TargetsError,
+    batch_count,
+    batch_members,
+    batch_of,
     batch_rv_files,
     check_target_id,
-    batch_slice,
-    n_batches,
+    write_batch_tables,
     observed_pulsators,
     primary_masses,
     read_targets,
@@ -35,11 +39,79 @@ def test_ids_are_text_and_duplicates_are_refused(tmp_path):
         read_targets(_write(tmp_path, "name,source\na,simulate\n"))
 
 
-def test_batches_cover_every_row_once(tmp_path):
-    table = read_targets(_write(tmp_path, "target\n" + "\n".join(f"t{i}" for i in range(23)) + "\n"))
-    assert n_batches(table, 10) == 3 and n_batches(table.iloc[:0], 10) == 1
-    rows = [t for b in range(3) for t in batch_slice(table, f"{b:04d}", 10)["target"]]
-    assert rows == list(table["target"])
+def _ids(n, start=0):
+    return [f"t{i}" for i in range(start, start + n)]
+
+
+def test_batch_count_is_a_power_of_two_that_changes_only_when_the_survey_doubles():
+    assert [batch_count(n, 10) for n in (0, 1, 10, 11, 20, 21, 40, 41, 80, 81)] == [1, 1, 1, 2, 2, 4, 4, 8, 8, 16]
+    assert batch_count(2000, 50) == 64 and batch_count(7, 50) == 1
+
+
+def test_batch_of_is_a_stable_hash_of_the_id_alone():
+    # SHA-256, not the salted built-in hash: the same in every process and on every machine
+    assert [batch_of(t, 64) for t in ("KIC9651065", "t0", "t1")] == [batch_of(t, 64) for t in ("KIC9651065", "t0", "t1")]
+    assert batch_of("t0", 1) == 0
+    # doubling splits each batch in two: b goes to b or b + n
+    assert all(batch_of(t, 16) % 8 == batch_of(t, 8) for t in _ids(200))
+    with pytest.raises(TargetsError):
+        batch_of("../x", 4)
+
+
+def test_batches_cover_every_row_once_in_the_table_order():
+    table = pd.DataFrame({"target": _ids(23)[::-1]})
+    batches = batch_members(table, 10)
+    assert set(batches) <= {"0000", "0001", "0002", "0003"}
+    rows = [t for b in batches.values() for t in b["target"]]
+    assert sorted(rows) == sorted(table["target"]) and len(rows) == len(set(rows))
+    for b in batches.values():  # within a batch, the table's order
+        assert list(b.index) == sorted(b.index)
+    # on average about batch_size * n / (batch_size * batch_count) targets a batch, never an empty batch listed
+    assert all(len(b) for b in batches.values())
+    assert list(batch_members(table.iloc[:0], 10)) == ["0000"]
+
+
+def test_membership_is_stable_when_rows_are_added_removed_or_reordered():
+    table = pd.DataFrame({"target": _ids(60), "x": range(60)})
+    before = {t: name for name, b in batch_members(table, 10).items() for t in b["target"]}
+    rng = np.random.default_rng(1)
+    shuffled = table.iloc[rng.permutation(len(table))]
+    grown = pd.concat([table.iloc[:30], pd.DataFrame({"target": ["new_a", "new_b"], "x": [0, 1]}), table.iloc[30:]])
+    shrunk = table.drop(index=[3, 17])
+    for changed in (shuffled, grown, shrunk):  # 60, 62 and 58 targets of size 10: 8 batches each time
+        after = {t: name for name, b in batch_members(changed, 10).items() for t in b["target"]}
+        assert {t: after[t] for t in before if t in after} == {t: before[t] for t in after if t in before}
+
+
+def test_batch_tables_are_written_only_when_their_rows_change(tmp_path):
+    rows = "".join(f"t{i},simulate,{i}.50\n" for i in range(12))
+    targets = _write(tmp_path, "# documentation\ntarget,source,porb\n" + rows)
+    out = tmp_path / "batches"
+    names = write_batch_tables(targets, out, 4)
+    assert names == list(batch_members(read_targets(targets), 4))
+    files = {n: out / n / "targets.csv" for n in names}
+    # cells copied as text ("0.50", not 0.5), rows in the table's order, every target once
+    lines = [ln for f in files.values() for ln in f.read_text().splitlines()[1:]]
+    assert all(f.read_text().startswith("target,source,porb\n") for f in files.values())
+    assert sorted(lines) == sorted(rows.splitlines())
+    for f in files.values():
+        ids = [int(t[1:]) for t in read_targets(f)["target"]]
+        assert ids == sorted(ids)
+    for f in files.values():  # an old time stamp, so that a rewrite would show
+        os.utime(f, ns=(1, 1))
+    # reordered rows and columns: no file rewritten
+    lines = rows.splitlines()[::-1]
+    _write(tmp_path, "source,target,porb\n" + "".join(f"{ln.split(',')[1]},{ln.split(',')[0]},{ln.split(',')[2]}\n"
+                                                        for ln in lines))
+    assert write_batch_tables(targets, out, 4) == names
+    assert all(f.stat().st_mtime_ns == 1 for f in files.values())
+    # one more star (still 4 batches): only its batch's file is rewritten
+    _write(tmp_path, "target,source,porb\n" + rows + "zz_new,simulate,3\n")
+    new_batch = next(n for n, b in batch_members(read_targets(targets), 4).items() if "zz_new" in set(b["target"]))
+    write_batch_tables(targets, out, 4)
+    changed = {n for n, f in files.items() if f.exists() and f.stat().st_mtime_ns != 1}
+    assert changed <= {new_batch} and "zz_new" in set(read_targets(out / new_batch / "targets.csv")["target"])
+    assert not list(out.rglob("*.tmp"))
 
 
 def test_primary_masses_default_where_the_table_has_none(tmp_path):
@@ -63,7 +135,7 @@ def test_rv_files_blank_and_missing_paths(tmp_path):
     assert paths["a"] == {"rv_path": str(rv), "rv2_path": None}
     assert paths["b"]["rv_path"] is None
     # the fit rule lists only files that exist; a missing one fails its own target in the fit stage
-    assert batch_rv_files(table, "0000", 10) == [str(rv)]
+    assert batch_rv_files(table) == [str(rv)]
 
 
 # --------------------------------------------------------------------------
