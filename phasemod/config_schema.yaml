@@ -24,8 +24,9 @@ properties:
     minimum: 1
     default: 50
     description: >-
-      Targets per batch job; one Python process handles a whole batch per stage. Each job costs ~3 s of
-      start-up: 9 per cent overhead at 50, 27 per cent at 10 (docs/performance).
+      Mean targets per batch job (batches are made from the target ids, README "Running a survey"); one
+      Python process handles a whole batch per stage. Each job costs ~3 s of start-up: 9 per cent
+      overhead at 50, 27 per cent at 10 (docs/performance).
   m1:
     type: number
     exclusiveMinimum: 0

@@ -13,6 +13,8 @@ rule ingest:
         seed=config["seed"],
         simulate=config["simulate"],
         ingest=config["ingest"],
-        mast=config["mast"],
+        # the archive a light curve comes from reruns ingest when changed; how it is fetched
+        # (timeouts, retries, caps, offline: the rest of `mast`, read by the script) does not
+        archive=config["mast"]["base_url"],
     script:
         "../scripts/ingest.py"

@@ -8,7 +8,7 @@ from phasemod.tables import write_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-config = dict(sm.params.items())
+config = {**{k: v for k, v in sm.params.items() if k != "archive"}, "mast": sm.config["mast"]}
 targets = read_targets(sm.input.targets)  # this batch's rows only (rules/common.smk)
 lightcurves, rvs, status = stages.ingest_batch(targets, config)
 prov = provenance(config, stage="ingest", batch=sm.wildcards.batch)

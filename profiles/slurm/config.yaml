@@ -60,8 +60,8 @@ set-resources:
 # One SLURM job per `group-components` batches: the per-batch stages of a
 # batch run one after the other inside one job (one queue wait, not five), and
 # that many batches run side by side in it (cpus_per_task and mem_mb add up,
-# runtimes add up over the stages).  2000 targets, batch_size 50, 5 batches
-# per job: 8 jobs of 5 CPUs, plus one catalogue job.  `--cores N` on the
+# runtimes add up over the stages).  2000 targets, batch_size 50: 64 batches
+# of ~31 targets, 5 batches per job: 13 jobs of 5 CPUs, plus one catalogue job.  `--cores N` on the
 # command line caps a job at N CPUs (batches beyond N then run in series inside
 # it, with a longer runtime request).  The catalogue joins every batch and
 # stays out of the group.

@@ -42,9 +42,13 @@ def workflow_rules() -> dict[str, bool]:
     """Rule name -> whether it runs once per batch, read from rules/*.smk."""
     rules = {}
     for path in sorted((REPO / "rules").glob("*.smk")):
-        blocks = re.split(r"^rule (\w+):\n", path.read_text(), flags=re.M)
+        text = path.read_text()
+        # local rules (`download`) run where Snakemake runs, never as SLURM jobs
+        local = set(re.findall(r"\w+", " ".join(re.findall(r"^localrules:\n((?:[ \t]+\w+,?\n)+)", text, flags=re.M))))
+        blocks = re.split(r"^rule (\w+):\n", text, flags=re.M)
         for name, body in zip(blocks[1::2], blocks[2::2]):
-            rules[name] = "batch_path(" in body or "{batch}" in body
+            if name not in local:
+                rules[name] = "batch_path(" in body or "{batch}" in body
     return rules
 
 
