@@ -31,7 +31,8 @@ def main():
     if proc.returncode:
         sys.exit(proc.stderr)
     n_batches = len(batch_members(table, batch))  # keyed by target id: those that hold a target
-    print(f"{n} targets, batch size {batch}: {n_batches} batches, {4 * n_batches + 2} jobs; dry run {elapsed:.1f} s")
+    # six per-batch stages (ingest, filter, frequencies, time delays, detect, fit) + catalogue, recovery, all
+    print(f"{n} targets, batch size {batch}: {n_batches} batches, {6 * n_batches + 3} jobs; dry run {elapsed:.1f} s")
 
 
 if __name__ == "__main__":
