@@ -24,9 +24,10 @@ properties:
     minimum: 1
     default: 50
     description: >-
-      Mean targets per batch job (batches are made from the target ids, README "Running a survey"); one
-      Python process handles a whole batch per stage. Each job costs ~3 s of start-up: 9 per cent
-      overhead at 50, 27 per cent at 10 (docs/performance).
+      Targets per batch job, as an upper mean: batches are made from the target ids (README "Running a
+      survey"), so they hold between half and all of this many on average. One Python process handles a
+      whole batch per stage; each job costs ~3 s of start-up (measured with full batches: 9 per cent
+      overhead at 50, 27 per cent at 10; docs/performance).
   m1:
     type: number
     exclusiveMinimum: 0
