@@ -5,6 +5,7 @@
 rule catalogue:
     input:
         status=batch_files("status_fit"),
+        stars=batch_files("star_info"),
         candidates=batch_files("candidates"),
         frequencies=batch_files("frequencies"),
         timedelays=batch_files("timedelays"),

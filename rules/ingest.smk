@@ -4,6 +4,7 @@ rule ingest:
     output:
         lightcurves=batch_path("lightcurves.parquet"),
         rvs=batch_path("simulated_rvs.parquet"),
+        star_info=batch_path("star_info.parquet"),
         status=batch_path("status_ingest.parquet"),
     log:
         f"{RESULTS}/logs/ingest/{{batch}}.log",

@@ -13,7 +13,7 @@ from phasemod.tables import read_table
 
 sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
-names = ["status", "frequencies", "timedelays", "info", "detections", "limits", "completeness", "candidates", "injections"]
+names = ["status", "stars", "frequencies", "timedelays", "info", "detections", "limits", "completeness", "candidates", "injections"]
 tables = catalogue.gather({name: [read_table(p) for p in sm.input[name]] for name in names})
 prov = provenance(sm.params.config, stage="catalogue")
 catalogue.write_catalogues(tables, {name: sm.output[name] for name in tables}, prov, figure=sm.output.figure)

@@ -10,8 +10,9 @@ sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
 config = {**{k: v for k, v in sm.params.items() if k != "archive"}, "mast": sm.config["mast"]}
 targets = read_targets(sm.input.targets)  # this batch's rows only (rules/common.smk)
-lightcurves, rvs, status = stages.ingest_batch(targets, config)
+lightcurves, rvs, stars, status = stages.ingest_batch(targets, config)
 prov = provenance(config, stage="ingest", batch=sm.wildcards.batch)
 write_table(lightcurves, sm.output.lightcurves, prov)
 write_table(rvs, sm.output.rvs, prov)
+write_table(stars, sm.output.star_info, prov)
 write_table(status, sm.output.status, prov)

@@ -212,6 +212,24 @@ def _header_int(headers, key):
     return None
 
 
+def _header_float(header, key):
+    """``header[key]`` as a float; None (JSON null in the provenance) where missing, blank or not a number."""
+    try:
+        value = float(str(header[key]).strip()) if key in header else np.nan
+    except ValueError:
+        value = np.nan
+    return value if np.isfinite(value) else None
+
+
+def _star_keys(primary) -> dict:
+    """The star's catalogue values in the primary header: ``RA_OBJ``, ``DEC_OBJ`` [deg] and ``KEPMAG`` [mag].
+
+    The 2010 legacy files may lack them: None then, never an error.
+    """
+    return {"ra_obj": _header_float(primary, "RA_OBJ"), "dec_obj": _header_float(primary, "DEC_OBJ"),
+            "kepmag": _header_float(primary, "KEPMAG")}
+
+
 def _check_monotonic(path: Path, time: np.ndarray, unit: str) -> None:
     """A quarter's finite time stamps must strictly increase (NaN stamps are gaps)."""
     finite = np.flatnonzero(np.isfinite(time))
@@ -245,7 +263,11 @@ def read_kepler_fits(path, flux_column: str = "pdcsap", quality_bitmask=DEFAULT_
     Series
         Times [BJD - 2400000, TDB], flux and flux_err [mmag] normalised to this
         file's median, the quarter, the file's provenance record and the
-        points dropped by reason (``quality_flag``, ``non_finite``).
+        points dropped by reason (``quality_flag``, ``non_finite``).  The
+        record holds the star's primary-header values: ``kepler_id``
+        (``KEPLERID``), ``ra_obj`` and ``dec_obj`` (``RA_OBJ``, ``DEC_OBJ``
+        [deg]) and ``kepmag`` (``KEPMAG`` [mag]), None where the header has
+        none.
 
     Raises
     ------
@@ -396,6 +418,7 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
         "format": "kepler_fits",
         "layout": "modern",
         "kepler_id": _header_int([primary, header], "KEPLERID"),
+        **_star_keys(primary),
         "quarter": quarter,
         "cadence": _cadence_of([primary, header], time, path),
         "flux_column": cols["flux"],
@@ -449,6 +472,7 @@ def _read_legacy(path: Path, primary, table, key: str) -> Series:
         "format": "kepler_fits",
         "layout": "legacy-2010",
         "kepler_id": _header_int([primary, header], "KEPLERID"),
+        **_star_keys(primary),
         "quarter": quarter,
         "cadence": _cadence_of([primary, header], barytime, path),
         "flux_column": cols["flux"],

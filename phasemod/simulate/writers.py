@@ -100,11 +100,15 @@ def write_kepler_fits(
     sap_trend: float = 0.0,
     seed: int = 0,
     checksum: bool = True,
+    ra: float | None = None,
+    dec: float | None = None,
+    kepmag: float | None = None,
 ) -> list[Path]:
     """Write a light curve as Kepler FITS files, one per quarter (modern MAST layout).
 
     Each file has a primary header (``TELESCOP='Kepler'``, ``OBJECT='KIC n'``,
-    ``KEPLERID``, ``QUARTER``, ``OBSMODE``) and a ``LIGHTCURVE`` binary table
+    ``KEPLERID``, ``QUARTER``, ``OBSMODE``, and ``RA_OBJ``, ``DEC_OBJ``,
+    ``KEPMAG`` where given) and a ``LIGHTCURVE`` binary table
     with TIME (BKJD = BJD - 2454833 [d], float64), PDCSAP_FLUX and
     PDCSAP_FLUX_ERR [e-/s, float32], SAP_FLUX, SAP_FLUX_ERR, SAP_QUALITY
     (int32) and CADENCENO; its header has BJDREFI=2454833, BJDREFF=0,
@@ -141,6 +145,11 @@ def write_kepler_fits(
         Config seed for the random flags and NaNs (:func:`phasemod.seeding.target_rng`).
     checksum : bool, optional
         Write CHECKSUM/DATASUM keywords (the reader verifies them).
+    ra, dec : float, optional
+        The star's right ascension and declination [deg, J2000] (``RA_OBJ``,
+        ``DEC_OBJ``); left out of the header when not given.
+    kepmag : float, optional
+        Kepler magnitude [mag] (``KEPMAG``); left out when not given.
 
     Returns
     -------
@@ -199,6 +208,11 @@ def write_kepler_fits(
         h["KEPLERID"] = (kic, "unique Kepler target identifier")
         h["QUARTER"] = (int(q), "Observing quarter")
         h["OBSMODE"] = (obsmode, "observing mode")
+        for key, value, comment in (("RA_OBJ", ra, "[deg] right ascension"),
+                                    ("DEC_OBJ", dec, "[deg] declination"),
+                                    ("KEPMAG", kepmag, "[mag] Kepler magnitude (Kp)")):
+            if value is not None:
+                h[key] = (float(value), comment)
         h["MISSION"] = ("Kepler", "mission name")
         h["ORIGIN"] = ("phasemod", "synthetic file (phasemod.simulate.writers)")
         h["CREATOR"] = (f"phasemod {__version__}", "software that wrote this file")

@@ -48,6 +48,10 @@ TARGET_COLUMNS = {
     "noise": ("s", "noise level of the time-delay amplitude spectrum"),
     "asini_limit_min": ("s", "smallest minimum-detectable a1 sin i / c over the period grid"),
     "m1": ("Msun", "primary mass used for the mass limits"),
+    "kic": ("", "Kepler Input Catalogue id (FITS KEPLERID; the targets table's for a mast row without one)"),
+    "ra": ("deg", "right ascension, J2000 (FITS RA_OBJ); NaN for text and simulated inputs"),
+    "dec": ("deg", "declination, J2000 (FITS DEC_OBJ); NaN for text and simulated inputs"),
+    "kepmag": ("mag", "Kepler magnitude Kp (FITS KEPMAG); NaN for text and simulated inputs"),
 }
 FREQUENCY_COLUMNS = {
     "frequency": ("c/d", "mode frequency"),
@@ -196,7 +200,13 @@ def gather(tables: dict) -> dict:
                 "m1": d.get("m1", np.nan),
             }
         )
-    targets = pd.DataFrame(rows, columns=list(TARGET_COLUMNS))
+    star_columns = ["kic", "ra", "dec", "kepmag"]
+    stars = _concat(tables.get("stars", []))
+    stars = stars.reindex(columns=["target"] + star_columns).drop_duplicates("target")
+    targets = pd.DataFrame(rows, columns=[c for c in TARGET_COLUMNS if c not in star_columns])
+    # a left join: every target of the status table, in its order, whether or not ingest found its star
+    targets = targets.merge(stars, on="target", how="left", validate="one_to_one")
+    targets = targets.astype({"kic": "Int64", "ra": float, "dec": float, "kepmag": float})[list(TARGET_COLUMNS)]
     return {
         "targets": (targets, TARGET_COLUMNS),
         "frequencies": (freqs, FREQUENCY_COLUMNS),

@@ -53,24 +53,58 @@ def _mass(m1: dict | None, target: str, config: dict) -> float:
     return float(config["m1"]) if mass is None or not np.isfinite(mass) else float(mass)
 
 
+#: Columns of the per-target star table of :func:`ingest_batch` (units in
+#: :data:`phasemod.survey.catalogue.TARGET_COLUMNS`).
+STAR_COLUMNS = ("target", "kic", "ra", "dec", "kepmag")
+
+
+def _first_value(inputs, key) -> float:
+    """The first finite ``key`` of a light curve's input records, NaN if none has one."""
+    for record in inputs:
+        value = record.get(key)
+        if value is not None and np.isfinite(float(value)):
+            return float(value)
+    return np.nan
+
+
+def _star_info(row: dict, lc: pd.DataFrame | None) -> dict:
+    """KIC, RA, Dec [deg] and Kp [mag] of one target, from its FITS headers (NaN where unknown).
+
+    A ``mast`` row whose headers give no KIC keeps the table's (the star it
+    downloaded); text files and simulated stars carry none of these.
+    """
+    inputs = (lc.attrs.get("provenance") or {}).get("inputs", []) if lc is not None else []
+    kic = _first_value(inputs, "kepler_id")
+    if not np.isfinite(kic) and str(row.get("source", "")).strip() == "mast":
+        kic = float(pd.to_numeric(pd.Series([row.get("kic")]), errors="coerce").iloc[0])
+    return {"target": str(row["target"]), "kic": kic, "ra": _first_value(inputs, "ra_obj"),
+            "dec": _first_value(inputs, "dec_obj"), "kepmag": _first_value(inputs, "kepmag")}
+
+
 def ingest_batch(targets: pd.DataFrame, config: dict):
-    """Light curves of a batch of targets (long format), the simulated targets' RVs, and their status.
+    """Light curves of a batch of targets (long format), the simulated targets' RVs, the stars and their status.
 
     Returns
     -------
-    lightcurves, rvs, status : pandas.DataFrame
+    lightcurves, rvs, stars, status : pandas.DataFrame
         ``rvs``: the RVs that ``simulate`` rows observe (``target`` plus
         :data:`phasemod.survey.sources.RV_COLUMNS`), for the fit stage.
+        ``stars``: one row per target (:data:`STAR_COLUMNS`): ``kic``
+        (nullable integer), ``ra``, ``dec`` [deg] and ``kepmag`` [mag] from
+        the FITS primary headers (``KEPLERID``, ``RA_OBJ``, ``DEC_OBJ``,
+        ``KEPMAG``); missing (NaN) for text and simulated inputs, for headers
+        without them and for targets that failed.
     """
     config = settings(config)
     rows = {str(r["target"]): r for r in targets.to_dict("records")}
-    rvs = {}
+    rvs, read = {}, {}
 
     def one(target):
         check_target_id(target)  # ids name files downstream; a caller may not have used read_targets
         lc, rv = load_target(rows[target], config)
         validate_lightcurve(lc, target)
         rvs[target] = rv
+        read[target] = lc
         return lc
 
     results, status = run_stage(rows, "ingest", one)
@@ -78,7 +112,9 @@ def ingest_batch(targets: pd.DataFrame, config: dict):
     for c in RV_COLUMNS:
         if c not in rv_table:
             rv_table[c] = pd.Series(dtype=float)
-    return _stack(results), rv_table, status
+    stars = pd.DataFrame([_star_info(row, read.get(t)) for t, row in rows.items()], columns=list(STAR_COLUMNS))
+    stars = stars.astype({"target": str, "kic": "Int64", "ra": float, "dec": float, "kepmag": float})
+    return _stack(results), rv_table, stars, status
 
 
 def filter_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from phasemod.io.mast import DownloadError, normalize_kic
 from phasemod.simulate.lightcurve import StarSpec
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "BOOLEAN_COLUMNS",
     "check_target_id",
     "read_targets",
+    "targets_from_kics",
     "batch_count",
     "batch_of",
     "batch_name",
@@ -196,6 +198,44 @@ def read_targets(path) -> pd.DataFrame:
             table[column] = pd.Series(_parse_column(table, column, _boolean, "true/false, yes/no or 1/0", path),
                                       index=table.index, dtype=object)
     return table
+
+
+def targets_from_kics(kics) -> pd.DataFrame:
+    """A targets table of ``mast`` rows from a plain list of Kepler IDs.
+
+    Each id is normalised by :func:`phasemod.io.mast.normalize_kic`, so
+    ``9651065``, ``"9651065"``, ``"KIC9651065"`` and ``"kplr009651065"`` are
+    the same star; repeats are dropped, keeping the first occurrence's place.
+    Written with ``to_csv(path, index=False)``, the table reads back through
+    :func:`read_targets` unchanged.
+
+    Parameters
+    ----------
+    kics : iterable of int or str
+        Kepler IDs (e.g. the whitespace-separated words of a text file).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``target`` (``"KIC<n>"``), ``source`` (``"mast"``) and ``kic``
+        (the number as text, as :func:`read_targets` reads it), one row per
+        distinct star, in the order given.
+
+    Raises
+    ------
+    TargetsError
+        An id that is not a Kepler ID, named in the message.
+    """
+    numbers = []
+    for kic in kics:
+        try:
+            numbers.append(normalize_kic(kic))
+        except DownloadError as exc:
+            raise TargetsError(f"list of Kepler IDs: {exc}") from None
+    numbers = list(dict.fromkeys(numbers))  # dicts keep insertion order
+    return pd.DataFrame({"target": [f"KIC{n}" for n in numbers],
+                         "source": ["mast"] * len(numbers),
+                         "kic": [str(n) for n in numbers]}, dtype=str)
 
 
 def batch_count(n_targets: int, batch_size: int) -> int:

@@ -164,7 +164,8 @@ def test_killed_run_restarts_without_redoing_finished_batches(tmp_path):
     assert not (results / "catalogue" / "targets.parquet").exists(), "the run should have been cut short"
     finished = {p: p.stat().st_mtime_ns for p in (results / "batches" / batch).glob("*.parquet")}
     # every stage of that batch up to the time delays
-    assert {p.stem for p in finished} == {"lightcurves", "simulated_rvs", "status_ingest", "filtered", "status_filter",
+    assert {p.stem for p in finished} == {"lightcurves", "simulated_rvs", "star_info", "status_ingest", "filtered",
+                                          "status_filter",
                                           "frequencies", "status_frequencies", "timedelays", "timedelay_info",
                                           "status_timedelays"}
     # no half-written file under a final name: everything that exists reads

@@ -297,7 +297,7 @@ def test_simulated_targets_observe_their_rvs_and_the_fit_uses_them():
         dict(target="no_rv_hare", source="simulate", porb=30.0, asini=60.0, e=0.2, varpi=2.0, phi_p=0.3, n_modes=3,
              spectrum="radial3", noise_mmag=0.5, n_rv=0, rv_err=0.5, gamma=7.0, quarters="1-8"),
     ])
-    lcs, rvs, status = ingest_batch(targets, {"seed": 2})
+    lcs, rvs, _, status = ingest_batch(targets, {"seed": 2})
     assert (status["status"] == "ok").all(), status
     assert set(rvs["target"]) == {"rv_hare"} and len(rvs) == 12 and (rvs["component"] == 1).all()
     lc = lcs[lcs["target"] == "rv_hare"]

@@ -6,8 +6,10 @@ import gzip
 import hashlib
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from astropy.io import fits
 
@@ -15,6 +17,9 @@ from phasemod.io import DEFAULT_QUALITY_BITMASK, IngestError, read_lightcurve
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD
 from phasemod.io.canonical import make_lightcurve
 from phasemod.simulate.writers import write_kepler_fits
+from phasemod.survey.stages import ingest_batch
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "data" / "examples"
 
 CADENCE = 1765.4629 / 86400.0
 
@@ -220,3 +225,29 @@ def test_time_going_backwards_is_an_error(tmp_path):
         time[1000], time[1001] = time[1001], time[1000]
     with pytest.raises(IngestError, match=r"time stamps are not increasing: row 1002"):
         read_lightcurve(path)
+
+
+def test_header_kic_ra_dec_kepmag_reach_the_star_table(tmp_path):
+    write_kepler_fits(star(), tmp_path / "a", kic=757076, ra=291.03872, dec=36.59813, kepmag=11.372)
+    write_kepler_fits(star(), tmp_path / "b", kic=9651065)  # no RA_OBJ, DEC_OBJ, KEPMAG in its headers
+    lc = read_lightcurve(tmp_path / "a")
+    for record in lc.attrs["provenance"]["inputs"]:
+        assert (record["kepler_id"], record["ra_obj"], record["dec_obj"], record["kepmag"]) == (
+            757076, 291.03872, 36.59813, 11.372)
+    assert read_lightcurve(tmp_path / "b").attrs["provenance"]["inputs"][0]["ra_obj"] is None
+    targets = pd.DataFrame({"target": ["a", "b", "sim"], "source": ["file", "file", "simulate"],
+                            "path": [str(tmp_path / "a"), str(tmp_path / "b"), ""]})
+    _, _, stars, status = ingest_batch(targets, {"seed": 1})
+    assert list(status["status"]) == ["ok"] * 3
+    assert list(stars["target"]) == ["a", "b", "sim"]
+    assert stars["kic"].tolist()[:2] == [757076, 9651065] and pd.isna(stars["kic"].iloc[2])
+    assert np.allclose(stars.loc[0, ["ra", "dec", "kepmag"]].astype(float), [291.03872, 36.59813, 11.372])
+    assert stars.loc[1:, ["ra", "dec", "kepmag"]].isna().all().all()  # NaN, never an error
+
+
+def test_legacy_file_without_the_star_keys_is_no_error():
+    lc = read_lightcurve(EXAMPLES / "kplr000757076-2009166043257_llc.fits", min_span_days=10)
+    record = lc.attrs["provenance"]["inputs"][0]
+    for key in ("ra_obj", "dec_obj", "kepmag"):
+        value = record[key]
+        assert value is None or np.isfinite(value)

@@ -746,7 +746,7 @@ def test_offline_survey_ingest_reads_cached_stars_and_fails_an_uncached_one_alon
                             {"target": "forgotten", "source": "mast", "kic": str(KIC_MANY)}])
     config = {"targets": "t.csv", "results": "r",
               "mast": {"cache_dir": str(cache), "base_url": f"http://127.0.0.1:{closed_port}/x", "offline": True}}
-    lightcurves, _, status = ingest_batch(targets, config)
+    lightcurves, _, _, status = ingest_batch(targets, config)
     status = status.set_index("target")
     assert status.loc["cached", "status"] != "failed", status.loc["cached", "reason"]
     assert status.loc["forgotten", "status"] == "failed"

@@ -1,6 +1,7 @@
 """The targets table: read once, checked once, and the per-target values the stages take from it."""
 
 import os
+import re
 
 import numpy as np
 import pandas as pd
@@ -20,6 +21,7 @@ from phasemod.survey.targets import (
     observed_pulsators,
     primary_masses,
     read_targets,
+    targets_from_kics,
     rv_paths,
 )
 
@@ -173,7 +175,7 @@ def test_ordinary_catalogue_names_pass():
 def test_stage_functions_refuse_unchecked_ids_from_python(tmp_path):
     """A library caller who skips read_targets still cannot write outside the output folder."""
     rows = pd.DataFrame({"target": ["../escape", "ok"], "source": "simulate", "quarters": "1", "n_modes": 3})
-    _, _, status = stages.ingest_batch(rows, {"seed": 1})
+    _, _, _, status = stages.ingest_batch(rows, {"seed": 1})
     st = status.set_index("target")
     assert st.loc["../escape", "status"] == "failed" and "invalid target id" in st.loc["../escape", "reason"]
     assert st.loc["ok", "status"] == "ok", st.loc["ok", "reason"]
@@ -223,7 +225,7 @@ def test_simulated_rows_of_a_table_with_file_columns_are_simulated(tmp_path):
     table = read_targets(_write(tmp_path, "target,source,path,time_format,flux_type,quarters,porb,asini,n_modes\n"
                                           "sim,simulate,,,,1,50,30,3\n"
                                           "obs,file,nowhere.txt,bkjd,mag,,,,\n"))
-    _, _, status = stages.ingest_batch(table, {"seed": 1})
+    _, _, _, status = stages.ingest_batch(table, {"seed": 1})
     st = status.set_index("target")
     assert st.loc["sim", "status"] == "ok", st.loc["sim", "reason"]
     assert st.loc["obs", "status"] == "failed" and "nowhere.txt" in st.loc["obs", "reason"]
@@ -238,3 +240,19 @@ def test_an_empty_cell_is_not_given_and_takes_the_config_default(tmp_path):
     spec = simulator_spec({"target": "s", "source": "simulate", "porb": "50", "n_modes": "3", "gaps": "no",
                            "time_format": "", "kic": "123"})
     assert spec == {"porb": 50, "n_modes": 3, "gaps": False}
+
+
+def test_targets_from_kics_round_trips_through_read_targets(tmp_path):
+    table = targets_from_kics(["9651065", "KIC 5950759", 9651065, "kplr005950759", 8.0])
+    assert list(table["target"]) == ["KIC9651065", "KIC5950759", "KIC8"]  # repeats dropped, order kept
+    assert list(table["source"]) == ["mast"] * 3
+    assert list(table["kic"]) == ["9651065", "5950759", "8"]
+    path = tmp_path / "targets.csv"
+    table.to_csv(path, index=False)
+    pd.testing.assert_frame_equal(read_targets(path), table)
+
+
+@pytest.mark.parametrize("bad", ["96510x5", "", "0", "-3", "1e12", 1.5])
+def test_targets_from_kics_names_a_bad_id(bad):
+    with pytest.raises(TargetsError, match=re.escape(repr(bad))):
+        targets_from_kics(["9651065", bad])
