@@ -356,8 +356,11 @@ class _Deadline:
                 _shut(sock)
 
 
-class _HTTPConnection(http.client.HTTPConnection):
-    """Connect with the connect timeout, then read with the read timeout under a deadline."""
+class _DeadlineConnection:
+    """Connect with the connect timeout, then read with the read timeout under a deadline.
+
+    Mixed into the HTTP and HTTPS connections (for HTTPS the handshake uses the connect timeout).
+    """
 
     def __init__(self, *args, read_timeout=None, deadline=None, **kwargs):
         super().__init__(*args, **kwargs)
@@ -371,19 +374,12 @@ class _HTTPConnection(http.client.HTTPConnection):
             self._deadline.watch(self.sock)
 
 
-class _HTTPSConnection(http.client.HTTPSConnection):
-    """As :class:`_HTTPConnection`, for HTTPS (handshake uses the connect timeout)."""
+class _HTTPConnection(_DeadlineConnection, http.client.HTTPConnection):
+    pass
 
-    def __init__(self, *args, read_timeout=None, deadline=None, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._read_timeout = read_timeout
-        self._deadline = deadline
 
-    def connect(self):
-        super().connect()
-        self.sock.settimeout(self._read_timeout)
-        if self._deadline is not None:
-            self._deadline.watch(self.sock)
+class _HTTPSConnection(_DeadlineConnection, http.client.HTTPSConnection):
+    pass
 
 
 class _HTTPHandler(urllib.request.HTTPHandler):
