@@ -504,6 +504,81 @@ properties:
         maxItems: 2
         default: [1.0, 10.0]
         description: a1 sin i / c range of the injections, in units of the target's smallest detection limit.
+  population:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >-
+      Completeness-corrected population statistics of a finished survey (phasemod.population, rule
+      `population`): binary fraction against orbital period and companion mass, the e-P diagram, f(M) and
+      mass-ratio distributions.
+    properties:
+      porb_bins:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        default: [10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0]
+        description: >-
+          Edges [d] of the period bins of the binary fraction (increasing); within a bin periods are taken
+          as log-uniform. The first and last edges are also the period range of the fraction against m2.
+      m2_bins:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        default: [0.0125, 0.08, 0.2, 0.5, 1.0, 2.0]
+        description: >-
+          Edges [Msun] of the companion-mass bins of the binary fraction (increasing; 0.0125-0.08 is the
+          brown-dwarf range).
+      m2_range:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 2
+        maxItems: 2
+        default: [0.08, 2.0]
+        description: >-
+          Companion masses [Msun] counted in the binary fraction against period (stellar companions by
+          default): the fraction is that of targets with a companion of m2 in this range in each period bin.
+      m2_prior:
+        enum: [log_uniform, uniform]
+        default: log_uniform
+        description: >-
+          Distribution of m2 assumed within a mass bin (and within m2_range) when a target's completeness
+          is averaged over it, and when the unknown inclination of a detected single-lined binary is
+          marginalised (isotropic orientations) to give its m2.
+      n_draws:
+        type: integer
+        minimum: 1
+        default: 200
+        description: >-
+          Posterior draws per candidate (from its MCMC chains where the file exists, else from the
+          catalogue's 15.9/50/84.1 per cent points as a split normal), each with an isotropic inclination;
+          the fraction's posterior is the mixture over draws.
+      use_chains:
+        type: boolean
+        default: true
+        description: Draw candidates' orbits from their chain files (results/chains/*/<target>.npz) where present.
+      n_cosi:
+        type: integer
+        minimum: 2
+        default: 24
+        description: Inclination points (uniform in cos i) of the isotropic average of a target's completeness.
+      n_sub:
+        type: integer
+        minimum: 1
+        default: 8
+        description: Quadrature points per bin, in log P and in m2, of that average.
+      converged_only:
+        type: boolean
+        default: false
+        description: Count only candidates whose fit converged (else every binary with a candidate row).
+      min_completeness:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.001
+        description: >-
+          Floor of a detected target's bin-averaged completeness (a detection where the injections found
+          none would otherwise make the fraction's likelihood zero); counted in n_floored.
   figures:
     type: object
     additionalProperties: false

@@ -2,8 +2,8 @@
 
 Stages, in the order data flows (README "Library"): the core modules (orbit,
 constants, seeding, tables, provenance, config) -> io -> simulate and
-photometry -> timedelays -> detection -> fitting -> survey -> validation and
-the one-star API (analysis).  A
+photometry -> timedelays -> detection -> fitting -> survey -> validation, the
+population statistics (population) and the one-star API (analysis).  A
 module may import its own package and the packages before it, never one after.
 """
 
@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[2]
 PACKAGE = REPO / "phasemod"
 
 RANK = {"io": 1, "simulate": 2, "photometry": 2, "timedelays": 3, "detection": 4, "fitting": 5,
-        "survey": 6, "validation": 7, "analysis": 7}
+        "survey": 6, "validation": 7, "analysis": 7, "population": 7}
 # The package's __init__ may import the one-star API (phasemod.analysis) lazily: `import phasemod`
 # must stay light for the workflow, which imports it in every job.
 LAZY_MODULES = {"phasemod"}

@@ -1,0 +1,117 @@
+"""Column metadata ``{column: (unit, description)}`` of the population tables (docs/columns.md)."""
+
+from __future__ import annotations
+
+__all__ = ["FRACTION_COLUMNS", "SURVEY_COMPLETENESS_COLUMNS", "SYSTEM_COLUMNS", "HISTOGRAM_COLUMNS",
+           "SUMMARY_COLUMNS", "CROSSMATCH_COLUMNS", "TABLES"]
+
+#: fraction_period.parquet and fraction_mass.parquet: one row per bin.
+FRACTION_COLUMNS = {
+    "porb_lo": ("d", "lower edge of the period bin (log-uniform periods within it)"),
+    "porb_hi": ("d", "upper edge of the period bin"),
+    "m2_lo": ("Msun", "lower edge of the companion-mass bin (population.m2_prior within it)"),
+    "m2_hi": ("Msun", "upper edge of the companion-mass bin"),
+    "n_targets": ("", "searched targets with a completeness (binary, long_period_candidate, not_detected)"),
+    "n_detected": ("", "candidates in the bin at their posterior medians (m2: median over isotropic inclinations)"),
+    "n_detected_mean": ("", "mean over the posterior draws of the candidates in the bin"),
+    "n_detected_std": ("", "standard deviation over those draws"),
+    "completeness_mean": ("", "mean over the targets of the bin-averaged completeness (isotropic inclinations)"),
+    "n_effective": ("", "sum of the targets' bin-averaged completeness: the targets the bin was searched in"),
+    "fraction_raw": ("", "n_detected / n_targets, not corrected for completeness"),
+    "fraction": ("", "completeness-corrected binary fraction of the bin: posterior median (uniform prior)"),
+    "fraction_err_minus": ("", "fraction: median - 15.9th percentile"),
+    "fraction_err_plus": ("", "fraction: 84.1st percentile - median"),
+    "fraction_mode": ("", "fraction: posterior mode (maximum likelihood)"),
+    "fraction_upper95": ("", "fraction: 95th percentile (upper bound where nothing was found)"),
+    "n_floored": ("", "detected targets whose bin-averaged completeness was raised to population.min_completeness"),
+}
+#: survey_completeness.parquet: the whole sample's completeness along one axis.
+SURVEY_COMPLETENESS_COLUMNS = {
+    "axis": ("", "porb: against period, for m2 over population.m2_range; m2: against mass, over the period bins"),
+    "porb": ("d", "period (axis porb) or NaN"),
+    "m2": ("Msun", "companion mass (axis m2) or NaN"),
+    "completeness_mean": ("", "mean over the searched targets of the completeness (isotropic inclinations)"),
+    "completeness_p16": ("", "15.9th percentile over the targets"),
+    "completeness_p50": ("", "median over the targets"),
+    "completeness_p84": ("", "84.1st percentile over the targets"),
+    "n_targets": ("", "targets averaged"),
+}
+#: systems.parquet: one row per candidate.
+SYSTEM_COLUMNS = {
+    "target": ("", "target id"),
+    "status": ("", "target status (binary or long_period_candidate)"),
+    "pulsators": ("", "1, or 2 for a PB2 system"),
+    "porb": ("d", "orbital period: posterior median"),
+    "porb_err_minus": ("d", "median - 15.9th percentile"),
+    "porb_err_plus": ("d", "84.1st percentile - median"),
+    "asini": ("s", "a1 sin i / c: posterior median"),
+    "asini_err_minus": ("s", "median - 15.9th percentile"),
+    "asini_err_plus": ("s", "84.1st percentile - median"),
+    "e": ("", "eccentricity: posterior median"),
+    "e_err_minus": ("", "median - 15.9th percentile"),
+    "e_err_plus": ("", "84.1st percentile - median"),
+    "mass_function": ("Msun", "mass function: median of the draws"),
+    "mass_function_err_minus": ("Msun", "median - 15.9th percentile of the draws"),
+    "mass_function_err_plus": ("Msun", "84.1st percentile - median of the draws"),
+    "m1": ("Msun", "primary mass used"),
+    "m2_min": ("Msun", "minimum companion mass (sin i = 1), median of the draws"),
+    "q_measured": ("", "mass ratio m2 / m1 measured from both orbits (PB2 / SB2): median; NaN otherwise"),
+    "q_measured_err_minus": ("", "median - 15.9th percentile"),
+    "q_measured_err_plus": ("", "84.1st percentile - median"),
+    "m2": ("Msun", "companion mass: median over the draws (q m1 where measured, else isotropic inclinations)"),
+    "m2_err_minus": ("Msun", "median - 15.9th percentile"),
+    "m2_err_plus": ("Msun", "84.1st percentile - median"),
+    "q": ("", "mass ratio m2 / m1 of the same draws: median"),
+    "q_err_minus": ("", "median - 15.9th percentile"),
+    "q_err_plus": ("", "84.1st percentile - median"),
+    "m2_source": ("", "q (measured mass ratio) or isotropic (f(M) with isotropic inclinations)"),
+    "draws_from": ("", "chains (the fit's MCMC samples) or quantiles (split normal from the catalogue)"),
+    "completeness_own": ("", "mean over the searched targets of the completeness at this orbit's (P, a1 sin i / c)"),
+    "weight": ("", "1 / completeness_own: the systems this one stands for (inf where 0)"),
+    "converged": ("", "the fit converged"),
+    "counted": ("", "counted in the binary fractions (a searched target with a completeness)"),
+}
+#: histograms.parquet: distributions of the candidates (long form over quantities).
+HISTOGRAM_COLUMNS = {
+    "quantity": ("", "porb [d], e, mass_function [Msun], q_measured (PB2), q_min (m2_min / m1) or q (isotropic)"),
+    "lo": ("", "lower bin edge, in the quantity's unit"),
+    "hi": ("", "upper bin edge"),
+    "n": ("", "candidates in the bin at their medians"),
+    "n_err_minus": ("", "Poisson 68 per cent interval of n: n - lower bound"),
+    "n_err_plus": ("", "Poisson 68 per cent interval of n: upper bound - n"),
+    "n_draws_mean": ("", "mean count over the posterior draws"),
+    "n_draws_std": ("", "standard deviation of the count over the draws"),
+    "n_corrected": ("", "sum of the completeness weights (1 / completeness_own) of the candidates in the bin"),
+}
+#: summary.parquet: one row per item.
+SUMMARY_COLUMNS = {
+    "item": ("", "what is counted or measured"),
+    "value": ("", "its value (NaN for a text item)"),
+    "text": ("", "a description, or the value as text"),
+}
+#: The crossmatch table (phasemod.population.crossmatch).
+CROSSMATCH_COLUMNS = {
+    "kic": ("", "Kepler Input Catalogue id"),
+    "match": ("", "found (in both), missed (published only) or new (ours only)"),
+    "target": ("", "our target id"),
+    "our_status": ("", "our status of the star (not_in_survey: no target with this KIC)"),
+}
+for _q, _unit in (("porb", "d"), ("asini", "s"), ("e", "")):
+    CROSSMATCH_COLUMNS.update({
+        f"{_q}_ours": (_unit, f"our {_q}"),
+        f"{_q}_ours_err": (_unit, f"our {_q} 1-sigma error towards the published value"),
+        f"{_q}_published": (_unit, f"published {_q}"),
+        f"{_q}_published_err": (_unit, f"published {_q} 1-sigma error towards ours"),
+        f"{_q}_z": ("", f"(ours - published) / combined error of {_q}"),
+        f"{_q}_agrees": ("", f"|{_q}_z| <= n_sigma (NA where either is missing)"),
+    })
+
+#: Every table of the population rule with its columns (docs/make_column_docs.py).
+TABLES = {
+    "fraction_period.parquet": FRACTION_COLUMNS,
+    "fraction_mass.parquet": FRACTION_COLUMNS,
+    "survey_completeness.parquet": SURVEY_COMPLETENESS_COLUMNS,
+    "systems.parquet": SYSTEM_COLUMNS,
+    "histograms.parquet": HISTOGRAM_COLUMNS,
+    "summary.parquet": SUMMARY_COLUMNS,
+}

@@ -1,0 +1,407 @@
+"""The survey's population tables: binary fractions, the sample's completeness, the systems and their distributions.
+
+:func:`population_tables` turns the catalogues of a finished survey
+(``targets``, ``candidates``, ``completeness``, ``detection_limits``; the
+chain files where they exist) into the tables of :mod:`phasemod.population.columns`:
+
+* ``fraction_period`` / ``fraction_mass``: the completeness-corrected binary
+  fraction per period bin (companions of m2 in ``m2_range``) and per
+  companion-mass bin (periods over the whole period range), with its
+  posterior (:mod:`phasemod.population.fraction`): each searched target's
+  completeness is averaged over the bin (log-uniform periods, the ``m2_prior``,
+  isotropic inclinations) for its own m1, and the candidates' bins are drawn
+  from their posteriors and isotropic inclinations (:mod:`phasemod.population.draws`);
+* ``survey_completeness``: the whole sample's completeness against period and
+  against companion mass (mean and spread over the targets);
+* ``systems``: one row per candidate with f(M), m2 (and q) over isotropic
+  inclinations or from the measured q of a PB2, and its completeness weight;
+* ``histograms``: the distributions of P, e, f(M) and q, with Poisson errors,
+  the spread over the posterior draws and the completeness-weighted counts;
+* ``summary``: counts by status and the headline numbers.
+
+Searched targets are those with status ``binary``, ``long_period_candidate``
+or ``not_detected``; ``unsuitable`` and ``failed`` ones were not searched and
+count nowhere.  A candidate is a ``binary`` or ``long_period_candidate``
+target with a row in ``candidates``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from phasemod import orbit
+from phasemod.population.columns import (
+    FRACTION_COLUMNS,
+    HISTOGRAM_COLUMNS,
+    SUMMARY_COLUMNS,
+    SURVEY_COMPLETENESS_COLUMNS,
+    SYSTEM_COLUMNS,
+)
+from phasemod.population.config import PopulationConfig
+from phasemod.population.draws import draw_catalogue
+from phasemod.population.fraction import fraction_posterior, summarise_posterior
+from phasemod.population.sensitivity import cell_nodes, completeness_functions, mean_completeness
+
+__all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table",
+           "survey_completeness", "systems_table", "histograms", "summary_table", "population_tables"]
+
+#: Statuses of targets that were searched for an orbit.
+SEARCHED = ("binary", "long_period_candidate", "not_detected")
+#: Statuses of targets whose candidate row counts as a detection.
+DETECTED = ("binary", "long_period_candidate")
+#: Status values listed in the summary, in order.
+STATUSES = ("binary", "long_period_candidate", "not_detected", "unsuitable", "failed")
+
+
+class Sample:
+    """The searched targets with their completeness functions and m1, and the candidates counted.
+
+    Attributes
+    ----------
+    targets : list of str
+        Searched targets that have a completeness (the denominator).
+    m1 : numpy.ndarray
+        Their primary masses [Msun].
+    functions : dict
+        ``{target: completeness function}``.
+    candidates : pandas.DataFrame
+        Candidate rows of DETECTED targets (converged only if configured).
+    counted : set of str
+        Candidates that are among ``targets``.
+    n_searched_without_completeness : int
+        Searched targets left out for want of injections and limits.
+    """
+
+    def __init__(self, targets, m1, functions, candidates, counted, n_without):
+        self.targets, self.m1, self.functions = targets, m1, functions
+        self.candidates, self.counted = candidates, counted
+        self.n_searched_without_completeness = n_without
+        self.index = {t: i for i, t in enumerate(targets)}
+
+
+def _m1_of(targets: pd.DataFrame, default_m1: float) -> dict:
+    out = {}
+    if "m1" in targets:
+        for t, m in zip(targets["target"], targets["m1"]):
+            m = float(m) if m is not None and pd.notna(m) else np.nan
+            out[t] = m if np.isfinite(m) and m > 0 else default_m1
+    return out
+
+
+def sample(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.DataFrame, limits: pd.DataFrame,
+           cfg: PopulationConfig, default_m1: float = 1.8) -> Sample:
+    """Select the searched targets, their completeness functions and m1, and the candidates to count."""
+    status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
+    searched = [t for t in targets["target"]] if len(targets) else []
+    searched = [t for t in searched if status.get(t) in SEARCHED]
+    functions = completeness_functions(searched, completeness, limits)
+    kept = [t for t in searched if t in functions]
+    m1_map = _m1_of(targets, default_m1)
+    m1 = np.array([m1_map.get(t, default_m1) for t in kept], dtype=float)
+    cands = candidates if len(candidates) and "target" in candidates else pd.DataFrame({"target": pd.Series(dtype=str)})
+    cands = cands[cands["target"].map(lambda t: status.get(t) in DETECTED)]
+    if cfg.converged_only and "converged" in cands:
+        cands = cands[cands["converged"].fillna(False).astype(bool)]
+    cands = cands.drop_duplicates("target").reset_index(drop=True)
+    counted = set(cands["target"]) & set(kept)
+    return Sample(kept, m1, {t: functions[t] for t in kept}, cands, counted, len(searched) - len(kept))
+
+
+def _m2_nodes(lo, hi, cfg):
+    return cell_nodes(lo, hi, cfg.n_sub, log=cfg.m2_prior == "log_uniform")
+
+
+def period_cells(cfg: PopulationConfig):
+    """(period nodes, m2 nodes) of each period bin (m2 over ``m2_range``)."""
+    edges = np.asarray(cfg.porb_bins, float)
+    m_nodes = _m2_nodes(*cfg.m2_range, cfg)
+    return [(cell_nodes(lo, hi, cfg.n_sub), m_nodes) for lo, hi in zip(edges[:-1], edges[1:])]
+
+
+def mass_cells(cfg: PopulationConfig):
+    """(period nodes, m2 nodes) of each mass bin (periods over every period bin)."""
+    p_edges = np.asarray(cfg.porb_bins, float)
+    p_nodes = np.concatenate([cell_nodes(lo, hi, cfg.n_sub) for lo, hi in zip(p_edges[:-1], p_edges[1:])])
+    edges = np.asarray(cfg.m2_bins, float)
+    return [(p_nodes, _m2_nodes(lo, hi, cfg)) for lo, hi in zip(edges[:-1], edges[1:])]
+
+
+def completeness_matrix(smp: Sample, cells, n_cosi: int) -> np.ndarray:
+    """Bin-averaged completeness of every target of ``smp`` in every cell, shape (n_targets, n_cells)."""
+    out = np.zeros((len(smp.targets), len(cells)))
+    for i, t in enumerate(smp.targets):
+        out[i] = mean_completeness(smp.functions[t], smp.m1[i], cells, n_cosi)
+    return out
+
+
+def _bin_of(x, edges):
+    """Bin index of each value (-1 outside the edges)."""
+    k = np.searchsorted(edges, x, side="right") - 1
+    return np.where((x >= edges[0]) & (x < edges[-1]) & np.isfinite(x), k, -1)
+
+
+def fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: pd.DataFrame, axis: str,
+                   cfg: PopulationConfig) -> pd.DataFrame:
+    """The binary fraction of every bin of one axis (``"porb"`` or ``"m2"``), one row per bin.
+
+    Parameters
+    ----------
+    smp : Sample
+    cmat : numpy.ndarray
+        :func:`completeness_matrix` of the axis's cells.
+    draws : pandas.DataFrame
+        :func:`phasemod.population.draws.draw_catalogue` of the counted candidates.
+    medians : pandas.DataFrame
+        One row per counted candidate: ``target``, ``porb``, ``m2`` (medians).
+    axis : {"porb", "m2"}
+    cfg : PopulationConfig
+    """
+    p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
+    if axis == "porb":
+        edges, other, other_edges = p_edges, "m2", np.asarray(cfg.m2_range, float)
+        rows_lo_hi = [(lo, hi, cfg.m2_range[0], cfg.m2_range[1]) for lo, hi in zip(edges[:-1], edges[1:])]
+    else:
+        edges, other, other_edges = m_edges, "porb", p_edges[[0, -1]]
+        rows_lo_hi = [(p_edges[0], p_edges[-1], lo, hi) for lo, hi in zip(edges[:-1], edges[1:])]
+    n_t, n_bins = len(smp.targets), len(edges) - 1
+    n_draws = int(draws["draw"].max()) + 1 if len(draws) else 1
+    detected = np.zeros((n_bins, n_draws, n_t), dtype=bool)
+    if len(draws):
+        idx = draws["target"].map(smp.index).to_numpy()
+        inside = _bin_of(draws[other].to_numpy(float), other_edges) == 0
+        k = _bin_of(draws[axis].to_numpy(float), edges)
+        ok = inside & (k >= 0)
+        detected[k[ok], draws["draw"].to_numpy()[ok], idx[ok].astype(int)] = True
+    point = np.zeros(n_bins, dtype=int)
+    if len(medians):
+        inside = _bin_of(medians[other].to_numpy(float), other_edges) == 0
+        k = _bin_of(medians[axis].to_numpy(float), edges)
+        np.add.at(point, k[inside & (k >= 0)], 1)
+    rows = []
+    for b, (plo, phi, mlo, mhi) in enumerate(rows_lo_hi):
+        c = cmat[:, b].copy() if n_t else np.zeros(0)
+        det_any = detected[b].any(axis=0)
+        floored = det_any & (c < cfg.min_completeness)
+        c[floored] = cfg.min_completeness
+        counts = detected[b].sum(axis=1)
+        post = summarise_posterior(fraction_posterior(c, detected[b]))
+        rows.append({
+            "porb_lo": plo, "porb_hi": phi, "m2_lo": mlo, "m2_hi": mhi,
+            "n_targets": n_t, "n_detected": int(point[b]),
+            "n_detected_mean": float(counts.mean()), "n_detected_std": float(counts.std()),
+            "completeness_mean": float(c.mean()) if n_t else np.nan, "n_effective": float(c.sum()),
+            "fraction_raw": point[b] / n_t if n_t else np.nan, **post, "n_floored": int(floored.sum()),
+        })
+    return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
+
+
+def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 40) -> pd.DataFrame:
+    """The sample's completeness against period (m2 over m2_range) and against m2 (periods over the bins)."""
+    p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
+    periods = np.geomspace(p_edges[0], p_edges[-1], n_points)
+    masses = np.geomspace(m_edges[0], m_edges[-1], n_points)
+    m_nodes = _m2_nodes(*cfg.m2_range, cfg)
+    p_nodes = mass_cells(cfg)[0][0]
+    cells = [(np.array([p]), m_nodes) for p in periods] + [(p_nodes, np.array([m])) for m in masses]
+    cm = completeness_matrix(smp, cells, cfg.n_cosi)
+    rows = []
+    for j, (axis, value) in enumerate([("porb", p) for p in periods] + [("m2", m) for m in masses]):
+        col = cm[:, j]
+        q = np.percentile(col, [15.9, 50, 84.1]) if col.size else [np.nan] * 3
+        rows.append({"axis": axis, "porb": value if axis == "porb" else np.nan, "m2": value if axis == "m2" else np.nan,
+                     "completeness_mean": float(col.mean()) if col.size else np.nan,
+                     "completeness_p16": q[0], "completeness_p50": q[1], "completeness_p84": q[2],
+                     "n_targets": int(col.size)})
+    return pd.DataFrame(rows, columns=list(SURVEY_COMPLETENESS_COLUMNS))
+
+
+def _quantiles(x):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return np.nan, np.nan, np.nan
+    lo, med, hi = np.percentile(x, [15.9, 50, 84.1])
+    return med, med - lo, hi - med
+
+
+def systems_table(smp: Sample, targets: pd.DataFrame, draws: pd.DataFrame, sources: dict) -> pd.DataFrame:
+    """One row per candidate: orbit, f(M), m2 and q over the draws, completeness weight."""
+    status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
+    by_target = dict(tuple(draws.groupby("target"))) if len(draws) else {}
+    rows = []
+    for row in smp.candidates.to_dict("records"):
+        t = row["target"]
+        d = by_target.get(t)
+        out = {"target": t, "status": status.get(t), "pulsators": int(row.get("pulsators", 1) or 1)
+               if pd.notna(row.get("pulsators", 1)) else 1}
+        for name in ("porb", "asini", "e"):
+            out[name] = float(row.get(name, np.nan))
+            out[f"{name}_err_minus"] = float(row.get(f"{name}_err_minus", np.nan))
+            out[f"{name}_err_plus"] = float(row.get(f"{name}_err_plus", np.nan))
+        fm = d["mass_function"].to_numpy() if d is not None else np.array([np.nan])
+        m1 = float(d["m1"].iloc[0]) if d is not None else np.nan
+        out["mass_function"], out["mass_function_err_minus"], out["mass_function_err_plus"] = _quantiles(fm)
+        out["m1"] = m1
+        out["m2_min"] = float(np.median(orbit.min_companion_mass(np.maximum(fm[np.isfinite(fm)], 0), m1))) \
+            if d is not None and np.isfinite(fm).any() else np.nan
+        q_meas = d["q"].to_numpy() if d is not None else np.array([np.nan])
+        measured = bool(np.isfinite(q_meas).any())
+        out["q_measured"], out["q_measured_err_minus"], out["q_measured_err_plus"] = (
+            _quantiles(q_meas) if measured else (np.nan, np.nan, np.nan))
+        m2 = d["m2"].to_numpy() if d is not None else np.array([np.nan])
+        out["m2"], out["m2_err_minus"], out["m2_err_plus"] = _quantiles(m2)
+        out["q"], out["q_err_minus"], out["q_err_plus"] = _quantiles(m2 / m1)
+        out["m2_source"] = "q" if measured else "isotropic"
+        out["draws_from"] = sources.get(t, "")
+        own = [smp.functions[s](np.array([out["porb"]]), np.array([out["asini"]]))[0] for s in smp.targets]
+        out["completeness_own"] = float(np.mean(own)) if own else np.nan
+        out["weight"] = 1.0 / out["completeness_own"] if own and out["completeness_own"] > 0 else np.inf
+        conv = row.get("converged", np.nan)
+        out["converged"] = bool(conv) if conv is not None and pd.notna(conv) else False
+        out["counted"] = t in smp.counted
+        rows.append(out)
+    frame = pd.DataFrame(rows, columns=list(SYSTEM_COLUMNS))
+    return frame.astype({"pulsators": int, "converged": bool, "counted": bool})
+
+
+#: Histogram bins of each quantity (porb, mass_function: log-spaced).
+HISTOGRAM_BINS = {
+    "porb": None,  # the period bins
+    "e": np.linspace(0.0, 1.0, 11),
+    "mass_function": np.geomspace(1e-7, 10.0, 17),
+    "q_measured": np.linspace(0.0, 1.6, 9),
+    "q_min": np.linspace(0.0, 1.6, 9),
+    "q": np.linspace(0.0, 1.6, 9),
+}
+
+
+def _poisson_interval(n):
+    n = np.asarray(n, float)
+    lo = np.where(n > 0, stats.chi2.ppf(0.159, 2 * n) / 2, 0.0)
+    hi = stats.chi2.ppf(0.841, 2 * n + 2) / 2
+    return n - lo, hi - n
+
+
+def histograms(systems: pd.DataFrame, draws: pd.DataFrame, cfg: PopulationConfig) -> pd.DataFrame:
+    """Distributions of P, e, f(M) and q of the counted candidates (long form)."""
+    counted = systems[systems["counted"]] if len(systems) else systems
+    d = draws[draws["target"].isin(set(counted["target"]))] if len(draws) else draws
+    n_draws = int(d["draw"].max()) + 1 if len(d) else 1
+    rows = []
+    for quantity, edges in HISTOGRAM_BINS.items():
+        edges = np.asarray(cfg.porb_bins, float) if edges is None else edges
+        if quantity == "q_min":
+            values = (counted["m2_min"] / counted["m1"]).to_numpy(float)
+            dv = None
+        elif quantity == "q_measured":
+            values = counted["q_measured"].to_numpy(float)
+            dv = d["q"].to_numpy(float) if len(d) else np.zeros(0)
+        elif quantity == "q":
+            values = counted["q"].to_numpy(float)
+            dv = (d["m2"] / d["m1"]).to_numpy(float) if len(d) else np.zeros(0)
+        else:
+            values = counted[quantity].to_numpy(float)
+            dv = d[quantity].to_numpy(float) if len(d) else np.zeros(0)
+        k = _bin_of(values, edges)
+        n = np.bincount(k[k >= 0], minlength=len(edges) - 1)
+        w = counted["weight"].to_numpy(float)
+        corrected = np.bincount(k[k >= 0], weights=w[k >= 0], minlength=len(edges) - 1)
+        if dv is not None and len(d):
+            kd = _bin_of(dv, edges)
+            per = np.zeros((n_draws, len(edges) - 1))
+            ok = kd >= 0
+            np.add.at(per, (d["draw"].to_numpy()[ok], kd[ok]), 1)
+            mean, std = per.mean(axis=0), per.std(axis=0)
+        else:
+            mean = std = np.full(len(edges) - 1, np.nan)
+        err_lo, err_hi = _poisson_interval(n)
+        for b in range(len(edges) - 1):
+            rows.append({"quantity": quantity, "lo": edges[b], "hi": edges[b + 1], "n": int(n[b]),
+                         "n_err_minus": float(err_lo[b]), "n_err_plus": float(err_hi[b]),
+                         "n_draws_mean": float(mean[b]), "n_draws_std": float(std[b]),
+                         "n_corrected": float(corrected[b])})
+    return pd.DataFrame(rows, columns=list(HISTOGRAM_COLUMNS))
+
+
+def summary_table(targets: pd.DataFrame, smp: Sample, systems: pd.DataFrame, total: dict, sources: dict
+                  ) -> pd.DataFrame:
+    """Counts by status and the headline numbers, one row per item."""
+    status = targets["status"].value_counts() if len(targets) else pd.Series(dtype=int)
+    items = [("targets", len(targets), "targets in the catalogue")]
+    items += [(f"status_{s}", int(status.get(s, 0)), f"targets with status {s}") for s in STATUSES]
+    items += [
+        ("searched_with_completeness", len(smp.targets), "searched targets with injections or detection limits"),
+        ("searched_without_completeness", smp.n_searched_without_completeness, "searched targets left out (no completeness)"),
+        ("candidates", len(systems), "candidate rows of binary / long_period_candidate targets"),
+        ("candidates_counted", int(systems["counted"].sum()) if len(systems) else 0, "candidates in the fractions"),
+        ("pb2", int((systems["pulsators"] == 2).sum()) if len(systems) else 0, "PB2 systems"),
+        ("draws_from_chains", sum(v == "chains" for v in sources.values()), "candidates drawn from their chain files"),
+    ]
+    seg = targets["segment_days"] if "segment_days" in targets else pd.Series(dtype=float)
+    span = seg * targets["n_segments"] if "n_segments" in targets else pd.Series(dtype=float)
+    searched = targets["status"].isin(SEARCHED) if len(targets) else pd.Series(dtype=bool)
+    seg_med = float(np.nanmedian(seg[searched])) if searched.any() and seg[searched].notna().any() else np.nan
+    span_med = float(np.nanmedian(span[searched])) if searched.any() and span[searched].notna().any() else np.nan
+    items += [("median_segment_days", seg_med, "median time-delay segment length [d]; P < 2x this is unsampled"),
+              ("median_span_days", span_med, "median span of the time delays (segments x length) [d]")]
+    for key in ("fraction", "fraction_err_minus", "fraction_err_plus", "fraction_upper95"):
+        items.append((f"total_{key}", total.get(key, np.nan),
+                      f"binary fraction over every period bin and m2_range: {key.replace('fraction', '').strip('_') or 'median'}"))
+    return pd.DataFrame([{"item": i, "value": float(v) if v is not None else np.nan, "text": t} for i, v, t in items],
+                        columns=list(SUMMARY_COLUMNS))
+
+
+def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.DataFrame,
+                      limits: pd.DataFrame, config=None, chains=None, seed: int = 0, default_m1: float = 1.8) -> dict:
+    """Every population table of a survey.
+
+    Parameters
+    ----------
+    targets, candidates, completeness, limits : pandas.DataFrame
+        The survey's ``targets``, ``candidates``, ``completeness`` and
+        ``detection_limits`` catalogues (any may be empty).
+    config : mapping or PopulationConfig, optional
+        The ``population`` settings (or a whole config).
+    chains : dict, optional
+        ``{target: chain file}`` (:func:`phasemod.population.draws.chain_files`).
+    seed : int
+        The survey seed.
+    default_m1 : float
+        m1 [Msun] where neither the targets nor the candidates give one.
+
+    Returns
+    -------
+    dict
+        ``{name: (DataFrame, column metadata)}`` for ``fraction_period``,
+        ``fraction_mass``, ``survey_completeness``, ``systems``,
+        ``histograms`` and ``summary``; plus ``"draws"``: the candidates'
+        posterior draws (a DataFrame, not written by the rule).
+    """
+    cfg = PopulationConfig.from_any(config)
+    targets = targets if len(targets) else pd.DataFrame({"target": pd.Series(dtype=str), "status": pd.Series(dtype=str)})
+    smp = sample(targets, candidates, completeness, limits, cfg, default_m1)
+    m1_map = dict(zip(smp.targets, smp.m1)) | {t: m for t, m in _m1_of(targets, default_m1).items() if t not in smp.index}
+    draws, sources = draw_catalogue(smp.candidates, m1_map, cfg.n_draws, seed, chains if cfg.use_chains else None,
+                                    cfg.m2_prior, default_m1)
+    counted_draws = draws[draws["target"].isin(smp.counted)] if len(draws) else draws
+    systems = systems_table(smp, targets, draws, sources)
+    medians = systems.loc[systems["counted"], ["target", "porb", "m2"]] if len(systems) else \
+        pd.DataFrame(columns=["target", "porb", "m2"])
+    c_period = completeness_matrix(smp, period_cells(cfg), cfg.n_cosi)
+    c_mass = completeness_matrix(smp, mass_cells(cfg), cfg.n_cosi)
+    total_cfg = PopulationConfig(**{**cfg.as_dict(), "porb_bins": [cfg.porb_bins[0], cfg.porb_bins[-1]]})
+    # the whole period range and m2_range as one bin: the survey's headline binary fraction
+    c_total = completeness_matrix(smp, [(mass_cells(cfg)[0][0], _m2_nodes(*cfg.m2_range, cfg))], cfg.n_cosi)
+    total = fraction_table(smp, c_total, counted_draws, medians, "porb", total_cfg).iloc[0].to_dict()
+    out = {
+        "fraction_period": (fraction_table(smp, c_period, counted_draws, medians, "porb", cfg), FRACTION_COLUMNS),
+        "fraction_mass": (fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg), FRACTION_COLUMNS),
+        "survey_completeness": (survey_completeness(smp, cfg), SURVEY_COMPLETENESS_COLUMNS),
+        "systems": (systems, SYSTEM_COLUMNS),
+        "histograms": (histograms(systems, draws, cfg), HISTOGRAM_COLUMNS),
+    }
+    out["summary"] = (summary_table(targets, smp, systems, total, sources), SUMMARY_COLUMNS)
+    out["draws"] = draws
+    return out
