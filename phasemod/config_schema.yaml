@@ -93,11 +93,25 @@ properties:
       flux_column:
         enum: [pdcsap, sap, PDCSAP_FLUX, SAP_FLUX]
         default: pdcsap
-        description: Kepler FITS flux column.
+        description: Kepler and TESS (SPOC, TESS-SPOC) FITS flux column.
       quality_bitmask:
         type: [string, integer]
         default: default
         description: Kepler quality flags masked; "default" = 121199, the bits a careful user masks.
+      tess_quality_bitmask:
+        type: [string, integer]
+        default: default
+        description: >-
+          TESS quality flags (QUALITY) masked, in SPOC, TESS-SPOC and QLP files; "default" = 17087, lightkurve's
+          default (attitude tweak, safe mode, coarse point, Earth point, Argabrightening, momentum dump, manual
+          exclude, impulsive outlier, bad calibration); "hard" = 24255 (also cosmic rays and stray light),
+          "hardest" = 65535, "none" = 0, or an integer.
+      qlp_flux_column:
+        enum: [sap, kspsap, SAP_FLUX, KSPSAP_FLUX]
+        default: sap
+        description: >-
+          Flux of QLP FFI light curves: SAP_FLUX (as lightkurve's default) or the detrended KSPSAP_FLUX
+          (DET_FLUX from sector 56). flux_column chooses PDCSAP_FLUX / SAP_FLUX of SPOC and TESS-SPOC files.
       clip_sigma:
         type: [number, "null"]
         exclusiveMinimum: 0

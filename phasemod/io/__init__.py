@@ -8,7 +8,9 @@
 What :func:`read_lightcurve` does, in order:
 
 1. expands the path (file, glob, folder or ``;``-list; :mod:`phasemod.io.paths`);
-2. skips short-cadence FITS files found beside long-cadence ones (noted in
+2. recognises TESS FITS files (``TELESCOP = 'TESS'``: SPOC, TESS-SPOC, QLP;
+   :mod:`~phasemod.io.tess_fits`) and keeps one file per TESS sector (the
+   shortest cadence; the others are listed as ignored); skips short-cadence FITS files found beside long-cadence ones (noted in
    the provenance), and refuses mixed cadences named explicitly;
 3. reads each file (:mod:`~phasemod.io.kepler_fits`, :mod:`~phasemod.io.text`,
    :mod:`~phasemod.io.parquet`): quality-flagged and non-finite points are
@@ -36,6 +38,7 @@ import numpy as np
 import pandas as pd
 
 from phasemod import __version__
+from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.config import defaults
 from phasemod.io.checksums import sha256_file
 from phasemod.io.clean import (
@@ -58,6 +61,7 @@ from phasemod.io.kepler_fits import (
 from phasemod.io.parquet import read_parquet, write_lightcurve_parquet
 from phasemod.io.paths import detect_format, expand_paths
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD, quarter_of
+from phasemod.io.tess_fits import DEFAULT_TESS_BITMASK, is_tess_fits, read_tess_fits, resolve_tess_bitmask
 from phasemod.io.text import read_text, resolve_flux_type, resolve_time_format, series_from_values
 from phasemod.io.canonical import make_lightcurve, validate_lightcurve
 
@@ -66,6 +70,7 @@ __all__ = [
     "lightcurve_from_arrays",
     "IngestError",
     "DEFAULT_QUALITY_BITMASK",
+    "DEFAULT_TESS_BITMASK",
     "DEFAULT_MIN_SPAN_DAYS",
     "DEFAULT_MAX_FILE_MB",
     "DEFAULT_MAX_POINTS",
@@ -84,7 +89,7 @@ DEFAULT_MIN_SPAN_DAYS = 50.0
 #: ``ingest.max_points`` (phasemod/config_schema.yaml).
 DEFAULT_MAX_POINTS = int(defaults("ingest")["max_points"])
 
-_FORMATS = ("auto", "kepler_fits", "text", "parquet")
+_FORMATS = ("auto", "kepler_fits", "tess_fits", "text", "parquet")
 _DROP_REASONS = ("quality_flag", "non_finite", "duplicate_time", "outlier")
 
 
@@ -128,6 +133,9 @@ def _read_one(path: Path, fmt: str, opts: dict, max_rows: int | None) -> Series:
     """One input file, its size capped by ``opts["max_file_mb"]`` and its rows by ``max_rows``."""
     if path.stat().st_size == 0:
         raise IngestError(f"{path}: empty file")
+    if fmt == "tess_fits":
+        return read_tess_fits(path, opts["flux_column"], opts["tess_quality_bitmask"], opts["qlp_flux_column"],
+                              opts["max_file_mb"], max_rows)
     if fmt == "kepler_fits":
         return read_kepler_fits(path, opts["flux_column"], opts["quality_bitmask"], opts["max_file_mb"], max_rows)
     if fmt == "parquet":
@@ -161,17 +169,20 @@ def read_lightcurve(
     min_span_days: float = DEFAULT_MIN_SPAN_DAYS,
     max_file_mb: float = DEFAULT_MAX_FILE_MB,
     max_points: int | None = DEFAULT_MAX_POINTS,
+    tess_quality_bitmask="default",
+    qlp_flux_column: str = "sap",
 ) -> pd.DataFrame:
-    """Read one star's light curve from Kepler FITS, text or Parquet files.
+    """Read one star's light curve from Kepler or TESS FITS, text or Parquet files.
 
     Parameters
     ----------
     path_or_paths : str, os.PathLike or list of them
         A file, a glob, a folder (its FITS files) or a ``;``-separated list.
-    file_format : {'auto', 'kepler_fits', 'text', 'parquet'}, optional
-        Force one reader; 'auto' decides per file from its first bytes and name.
+    file_format : {'auto', 'kepler_fits', 'tess_fits', 'text', 'parquet'}, optional
+        Force one reader; 'auto' decides per file from its first bytes and name
+        (and, for FITS, ``TELESCOP`` of its primary header: Kepler or TESS).
     flux_column : {'pdcsap', 'sap'}, optional
-        FITS flux column (PDCSAP_FLUX by default).
+        FITS flux column (PDCSAP_FLUX by default), Kepler and TESS SPOC / TESS-SPOC.
     quality_bitmask : int or {'default', 'none', 'all'}, optional
         FITS cadences with ``SAP_QUALITY & bitmask`` are dropped; 'default' is
         :data:`DEFAULT_QUALITY_BITMASK` (121199; see :mod:`phasemod.io.kepler_fits`).
@@ -201,11 +212,18 @@ def read_lightcurve(
         soon as it passes what is left, so a star too large for the survey's
         memory costs no more than this many rows.
 
+    tess_quality_bitmask : int or {'default', 'hard', 'hardest', 'none'}, optional
+        TESS cadences with ``QUALITY & bitmask`` are dropped; 'default' is
+        lightkurve's 17087 (:data:`DEFAULT_TESS_BITMASK`).
+    qlp_flux_column : {'sap', 'kspsap'}, optional
+        QLP FFI light curves: SAP_FLUX (default, as lightkurve) or KSPSAP_FLUX / DET_FLUX.
+
     Returns
     -------
     pandas.DataFrame
         Canonical light curve (time [BJD - 2400000], flux, flux_err [mmag],
-        quarter), provenance in ``attrs["provenance"]``.
+        quarter; with TESS files also ``sector`` and ``cadence`` [s]),
+        provenance in ``attrs["provenance"]``.
 
     Raises
     ------
@@ -222,6 +240,8 @@ def read_lightcurve(
         "time_format": resolve_time_format(time_format),
         "flux_type": resolve_flux_type(flux_type),
         "max_file_mb": max_file_mb,
+        "tess_quality_bitmask": resolve_tess_bitmask(tess_quality_bitmask),
+        "qlp_flux_column": str(qlp_flux_column),
     }
     max_bytes_of(max_file_mb)  # checked here, before any file is read
     max_points = _check_points(max_points)
@@ -241,6 +261,9 @@ def read_lightcurve(
     files = expand_paths(path_or_paths)
     entries = [(p, explicit, detect_format(p) if file_format == "auto" else file_format)
                for p, explicit in files]
+    if file_format == "auto":  # a TESS FITS file names itself in its primary header
+        entries = [(p, explicit, "tess_fits" if fmt == "kepler_fits" and is_tess_fits(p) else fmt)
+                   for p, explicit, fmt in entries]
     entries, ignored = _choose_cadence(entries, cadence)
     if not entries:
         raise IngestError(
@@ -288,6 +311,8 @@ def read_lightcurve(
             if q is not None:
                 seen[q] = rec["path"]
 
+    pieces, inputs = _one_file_per_sector(pieces, inputs, ignored)
+
     options = {
         "file_format": file_format,
         "flux_column": opts["flux_column"],
@@ -296,9 +321,53 @@ def read_lightcurve(
         "time_format": opts["time_format"],
         "flux_type": opts["flux_type"],
     }
+    if any(p.sector is not None for p in pieces):
+        options.update(tess_quality_bitmask=opts["tess_quality_bitmask"], qlp_flux_column=opts["qlp_flux_column"])
     names = _short_list(p for p, _, _ in entries)
     return _combine(pieces, inputs, ignored, names, "phasemod.io.read_lightcurve", options,
                     clip_sigma, clip_window_days, duplicate_tolerance_days, min_span_days)
+
+
+def _one_file_per_sector(pieces, inputs, ignored):
+    """Keep one TESS file per sector: the shortest cadence (20 s over 2 min over the FFIs).
+
+    A sector is often in the archive several times (SPOC 2-min and 20-s, TESS-SPOC and QLP
+    from the FFIs): the same photons, so only one may enter the light curve.
+    """
+    best = {}
+    for k, rec in enumerate(inputs):
+        sector = rec.get("sector") if rec.get("format") == "tess_fits" else None
+        if sector is None:
+            continue
+        cadence = rec.get("cadence_s") or np.inf
+        if sector not in best or cadence < best[sector][1]:
+            best[sector] = (k, cadence)
+    chosen = {k for k, _ in best.values()}
+    kept_pieces, kept_inputs = [], []
+    for k, (piece, rec) in enumerate(zip(pieces, inputs)):
+        sector = rec.get("sector") if rec.get("format") == "tess_fits" else None
+        if sector is None or k in chosen:
+            kept_pieces.append(piece)
+            kept_inputs.append(rec)
+            continue
+        winner = inputs[best[sector][0]]
+        reason = (f"TESS sector {sector} also in {winner['name']} ({winner.get('product')}, "
+                  f"{winner.get('cadence_s'):g} s): the shortest cadence is kept")
+        ignored.append({"path": rec["path"], "name": rec["name"], "reason": reason})
+    return kept_pieces, kept_inputs
+
+
+def _piece_cadence(piece) -> np.ndarray:
+    """Sampling interval [s] of each point of a piece: the reader's, else the median time step."""
+    if piece.cadence is not None:
+        return piece.cadence
+    kepler = {"long": KEPLER_LC_CADENCE * 86400.0, "short": KEPLER_LC_CADENCE * 86400.0 / 30.0}
+    if piece.record.get("format") == "kepler_fits" and piece.record.get("cadence") in kepler:
+        return np.full(piece.time.size, kepler[piece.record["cadence"]])
+    step = np.diff(piece.time)
+    step = step[step > 0]
+    value = float(np.median(step)) * 86400.0 if step.size else np.nan
+    return np.full(piece.time.size, value)
 
 
 def _combine(pieces, inputs, ignored, names, reader, options, clip_sigma, clip_window_days,
@@ -318,15 +387,24 @@ def _combine(pieces, inputs, ignored, names, reader, options, clip_sigma, clip_w
     flux = np.concatenate([p.flux for p in pieces])
     err = np.concatenate([p.flux_err for p in pieces])
     quarter = np.concatenate([p.quarter for p in pieces]).astype("int16")
+    tess = any(p.sector is not None for p in pieces)
+    if tess:  # TESS data: the sector and cadence of every point travel with it
+        sector = np.concatenate([p.sector if p.sector is not None else np.full(p.time.size, -1, "int16")
+                                 for p in pieces]).astype("int16")
+        cadence = np.concatenate([_piece_cadence(p) for p in pieces])
     # Clipping groups: the quarter, or (unknown quarter) the file.
     group = np.concatenate([np.where(p.quarter >= 0, p.quarter, -2 - i) for i, p in enumerate(pieces)])
 
     index, dropped["duplicate_time"] = sort_unique(time, duplicate_tolerance_days)
     time, flux, err, quarter, group = time[index], flux[index], err[index], quarter[index], group[index]
+    if tess:
+        sector, cadence = sector[index], cadence[index]
     if clip_sigma:
         keep = clip_outliers(time, flux, group, clip_sigma, clip_window_days)
         dropped["outlier"] = int((~keep).sum())
         time, flux, err, quarter = time[keep], flux[keep], err[keep], quarter[keep]
+        if tess:
+            sector, cadence = sector[keep], cadence[keep]
 
     if time.size == 0:
         raise IngestError(f"{names}: no points left after cleaning")
@@ -355,7 +433,8 @@ def _combine(pieces, inputs, ignored, names, reader, options, clip_sigma, clip_w
         },
         "notes": [f"{rec['name']}: {note}" for rec in inputs for note in rec.get("notes", [])],
     }
-    lc = make_lightcurve(time, flux, err, quarter, provenance=provenance)
+    extra = {"sector": sector, "cadence": cadence} if tess else {}
+    lc = make_lightcurve(time, flux, err, quarter, provenance=provenance, **extra)
     validate_lightcurve(lc, name=names)
     return lc
 

@@ -13,6 +13,16 @@ flux_err   float64  1-sigma uncertainty of ``flux`` [mmag]
 quarter    int16    Kepler quarter (0-17), or -1 when unknown
 =========  =======  ==========================================================
 
+TESS light curves (and Kepler + TESS ones) carry two more columns, which
+Kepler-only and text light curves do not have:
+
+=========  =======  ==========================================================
+sector     int16    TESS sector, -1 for points that are not TESS data
+cadence    float64  sampling interval of the point [s] (1765.46 Kepler long
+                    cadence; 20, 120, 200, 600 or 1800 TESS); its Nyquist
+                    frequency is 43200 / cadence [c/d]
+=========  =======  ==========================================================
+
 Provenance (input file names and SHA-256, points dropped and why, ...) travels
 in ``df.attrs["provenance"]``, a JSON-serialisable dict.
 """
@@ -30,12 +40,19 @@ LIGHTCURVE_COLUMNS = {
     "quarter": ("int16", "", "Kepler quarter, -1 if unknown"),
 }
 
+#: Optional columns (TESS data): name -> (numpy dtype, unit, description).
+OPTIONAL_COLUMNS = {
+    "sector": ("int16", "", "TESS sector, -1 if not TESS"),
+    "cadence": ("float64", "s", "sampling interval of the point"),
+}
+
 
 class LightCurveError(ValueError):
     """A light curve that cannot be used; the message names the source and the problem."""
 
 
-def make_lightcurve(time, flux, flux_err=None, quarter=None, provenance=None) -> pd.DataFrame:
+def make_lightcurve(time, flux, flux_err=None, quarter=None, provenance=None, *, sector=None,
+                    cadence=None) -> pd.DataFrame:
     """Build a canonical light-curve table.
 
     Parameters
@@ -50,6 +67,9 @@ def make_lightcurve(time, flux, flux_err=None, quarter=None, provenance=None) ->
         Kepler quarter per point; -1 if omitted.
     provenance : dict, optional
         Stored as ``df.attrs["provenance"]``.
+    sector, cadence : array_like, optional
+        TESS sector and sampling interval [s] of each point; the columns are
+        added only when given (see :data:`OPTIONAL_COLUMNS`).
 
     Returns
     -------
@@ -72,6 +92,10 @@ def make_lightcurve(time, flux, flux_err=None, quarter=None, provenance=None) ->
             "quarter": quarter[order].astype("int16"),
         }
     )
+    if sector is not None:
+        df["sector"] = np.broadcast_to(np.asarray(sector), (n,))[order].astype("int16")
+    if cadence is not None:
+        df["cadence"] = np.broadcast_to(np.asarray(cadence, dtype="float64"), (n,))[order]
     df.attrs["provenance"] = dict(provenance or {})
     return df
 

@@ -33,6 +33,10 @@ class Series:
         Points dropped while reading this file, by reason (``{"quality_flag": n, ...}``).
     n_rows : int
         Rows in the file before anything was dropped.
+    sector : numpy.ndarray or None
+        TESS sector of each point (int16, -1 where not TESS); None for readers without sectors.
+    cadence : numpy.ndarray or None
+        Sampling interval of each point [s]; None where the reader does not say.
     """
 
     time: np.ndarray
@@ -42,3 +46,5 @@ class Series:
     record: dict
     dropped: dict = field(default_factory=dict)
     n_rows: int = 0
+    sector: np.ndarray | None = None
+    cadence: np.ndarray | None = None

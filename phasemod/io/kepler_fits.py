@@ -199,6 +199,10 @@ def _open(path: Path, max_bytes: int):
         raise IngestError(f"{path}: not a readable FITS file {detail}") from None
 
 
+#: Public name of the checked FITS opener, for the other FITS readers of this package (TESS).
+open_fits = _open
+
+
 def _header_int(headers, key):
     for header in headers:
         if key in header and header[key] not in (None, ""):

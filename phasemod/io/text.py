@@ -17,9 +17,18 @@ value           meaning                                detected when all times
 ==============  =====================================  =========================
 ``bjd``         BJD [d]                                in [2.4e6, 2.5e6)
 ``bjd-2400000`` BJD - 2400000 [d] (the catalogue's)    in [1e4, 1e5)
-``bkjd``        BKJD = BJD - 2454833 [d] (Kepler TIME)  in [50, 1700]
-``btjd``        BTJD = BJD - 2457000 [d] (TESS TIME)    never: name it (it overlaps BKJD)
+``bkjd``        BKJD = BJD - 2454833 [d] (Kepler TIME)  in [50, 1700], starting
+                                                       before BTJD 1325 (below)
+``btjd``        BTJD = BJD - 2457000 [d] (TESS TIME)    never from the values
 ==============  =====================================  =========================
+
+BKJD and BTJD overlap: Kepler's quarters 15-17 (BKJD 1373-1591) have the
+values of TESS sectors 1-10 (BTJD 1325-1600), which are 2122 d (5.8 yr)
+apart.  So the values decide for BKJD only when the table starts before BTJD
+1325 (TESS's first time stamp, sector 1), where it cannot be TESS; a table
+lying wholly in [1325, 1700] is an error asking for ``time_format`` unless the
+first column's header names it (a word containing ``bkjd`` or ``btjd``, e.g.
+``time_bkjd``, ``BTJD``).  Nothing is ever read as BTJD unless named so.
 
 Flux type (``flux_type``): given, else taken from the second column's header
 name (contains ``mmag`` -> mmag, else ``mag`` -> mag, else ``flux`` -> flux),
@@ -86,15 +95,40 @@ def resolve_flux_type(value):
     return _normalise_choice(value, FLUX_TYPES, "flux_type")
 
 
+#: First time stamp of TESS (sector 1), BTJD [d]: a table starting earlier cannot be BTJD.
+TESS_FIRST_BTJD = 1325.0
+
+
+def time_format_from_header(tokens) -> str | None:
+    """'bkjd' or 'btjd' where the first column's header names it (``time_bkjd``, ``BTJD``, ...), else None."""
+    if not tokens:
+        return None
+    first = str(tokens[0]).lower()
+    for key in ("btjd", "bkjd"):
+        if key in first:
+            return key
+    return None
+
+
 def detect_time_format(time: np.ndarray, name: str = "table") -> str:
-    """Time format of finite time stamps from their range (see the module docstring)."""
+    """Time format of finite time stamps from their range (see the module docstring).
+
+    Never 'btjd'; 'bkjd' only for a table starting before BTJD 1325 (TESS's first
+    stamp), since later values could be either mission's.
+    """
     lo, hi = float(np.min(time)), float(np.max(time))
     if 2.4e6 <= lo and hi < 2.5e6:
         return "bjd"
     if 1e4 <= lo and hi < 1e5:
         return "bjd-2400000"
     if 50.0 <= lo and hi <= 1700.0:
-        return "bkjd"
+        if lo < TESS_FIRST_BTJD:
+            return "bkjd"
+        raise IngestError(
+            f"{name}: times {lo:.6g} .. {hi:.6g} could be Kepler BKJD (BJD - 2454833, quarters 15-17) or "
+            "TESS BTJD (BJD - 2457000, sectors 1-10), 5.8 yr apart; set time_format = bkjd or btjd "
+            "(or name the column time_bkjd / time_btjd)"
+        )
     raise IngestError(
         f"{name}: cannot tell the time format from times {lo:.6g} .. {hi:.6g} (expected BJD ~2.45e6, "
         "BJD-2400000 ~5e4 or BKJD ~120-1600 throughout); set time_format = bjd|bjd-2400000|bkjd|btjd"
@@ -348,7 +382,10 @@ def series_from_values(values, name, header=(), tokens=(), time_format=None, flu
         raise IngestError(f"{name}: all {n_rows} rows have NaN or infinite time or flux")
     time, value, err = time[finite], value[finite], err[finite]
 
-    if time_format is None:
+    named = time_format_from_header(tokens) if time_format is None else None
+    if named is not None:
+        time_format, time_reason = named, f"from the column header {list(tokens)[:1]}"
+    elif time_format is None:
         time_format = detect_time_format(time, name)
         time_reason = "detected from the values"
     else:

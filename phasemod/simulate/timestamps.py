@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from phasemod.io.quarters import KEPLER_QUARTERS_BKJD
-from phasemod.constants import BKJD_TO_CATALOGUE, DAY, KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
+from phasemod.constants import BKJD_TO_CATALOGUE, BTJD_TO_CATALOGUE, DAY, KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
 
 __all__ = [
     "KEPLER_QUARTERS_BKJD",
@@ -39,6 +39,13 @@ __all__ = [
     "spacecraft_times",
     "barycentric_correction",
     "kepler_timestamps",
+    "TESS_CADENCES_S",
+    "ffi_cadence_s",
+    "tess_nyquist",
+    "parse_sectors",
+    "tess_sector_windows",
+    "tess_timestamps",
+    "tess_noise_mmag",
 ]
 
 # The real mission's quarter windows (first and last long-cadence stamp, BKJD)
@@ -226,3 +233,156 @@ def kepler_timestamps(quarters=range(18), *, start=None, gaps=True, gap_days=DOW
     t_sc, quarter = spacecraft_times(quarters, start=start, gaps=gaps, gap_days=gap_days, cadence=cadence)
     time = t_sc + barycentric_correction(t_sc, barycentric_amplitude, barycentric_epoch) / DAY
     return time, quarter
+
+
+# ---------------------------------------------------------------------------
+# TESS
+# ---------------------------------------------------------------------------
+
+#: Start of sector 1, BTJD [d] (first 2-min stamp of the archive's sector 1 files, 2018 Jul 25).
+TESS_SECTOR1_START_BTJD = 1325.29
+#: Mean length of a sector [d]: two 13.7-d orbits of the spacecraft.
+TESS_SECTOR_DAYS = 27.4
+#: Length of the data-downlink gap at perigee in the middle of each sector (and between sectors) [d].
+TESS_ORBIT_GAP_DAYS = 1.0
+#: Interval between momentum dumps [d] (3.125 d in the primary mission's later sectors; 2.5 d in the
+#: first ones, ~4-6 d in the extended missions); cadences around each dump are flagged (QUALITY bit 32).
+TESS_MOMENTUM_DUMP_DAYS = 3.125
+#: Length of each momentum-dump gap [d] (the flagged cadences around a dump, ~10 min).
+TESS_DUMP_GAP_DAYS = 10.0 / 1440.0
+
+#: The cadences TESS light curves come in [s]: SPOC 20-s and 2-min target data, and the
+#: full-frame-image cadences of the primary (30 min, sectors 1-26), first extended (10 min,
+#: sectors 27-55) and second extended mission (200 s, sectors 56 on).
+TESS_CADENCES_S = (20.0, 120.0, 200.0, 600.0, 1800.0)
+
+
+def ffi_cadence_s(sector: int) -> float:
+    """Full-frame-image cadence of a TESS sector [s]: 1800 (1-26), 600 (27-55), 200 (56 on)."""
+    sector = int(sector)
+    if sector < 1:
+        raise ValueError(f"TESS sectors start at 1, got {sector}")
+    return 1800.0 if sector <= 26 else 600.0 if sector <= 55 else 200.0
+
+
+def tess_nyquist(cadence_s: float) -> float:
+    """Nyquist frequency 1 / (2 dt) of a TESS cadence [c/d] (360 c/d at 2 min, 24 c/d at 30 min)."""
+    if not cadence_s > 0:
+        raise ValueError(f"cadence must be positive, got {cadence_s}")
+    return 0.5 * DAY / float(cadence_s)
+
+
+def parse_sectors(sectors) -> tuple[int, ...]:
+    """Sorted unique TESS sectors from ints, or text such as ``"14;15;16"``, ``"14-26"``, ``"40,41"``."""
+    if isinstance(sectors, (int, np.integer)):
+        items = [int(sectors)]
+    elif isinstance(sectors, str):
+        items = []
+        for part in sectors.replace(",", ";").replace(" ", ";").split(";"):
+            part = part.strip()
+            if not part:
+                continue
+            if "-" in part[1:]:
+                lo, hi = part.split("-", 1)
+                items.extend(range(int(lo), int(hi) + 1))
+            else:
+                items.append(int(float(part)))
+    else:
+        items = [int(s) for s in sectors]
+    out = tuple(sorted(set(items)))
+    if not out or out[0] < 1:
+        raise ValueError(f"sectors must be a non-empty list of TESS sectors >= 1, got {sectors!r}")
+    return out
+
+
+def tess_sector_windows(sectors, start_btjd: float = TESS_SECTOR1_START_BTJD,
+                        sector_days: float = TESS_SECTOR_DAYS) -> dict[int, tuple[float, float]]:
+    """Approximate start and end of TESS sectors, BJD - 2400000 [d].
+
+    Sector n starts ``start_btjd + (n - 1) * sector_days`` (BTJD); the real sectors
+    drift from this by up to a few days over the years, which a simulation can ignore.
+    """
+    from_btjd = BTJD_TO_CATALOGUE
+    return {s: (from_btjd + start_btjd + (s - 1) * sector_days, from_btjd + start_btjd + s * sector_days)
+            for s in parse_sectors(sectors)}
+
+
+def tess_timestamps(sectors, cadence_s: float = 120.0, *, gaps: bool = True,
+                    orbit_gap_days: float = TESS_ORBIT_GAP_DAYS,
+                    dump_interval_days: float | None = TESS_MOMENTUM_DUMP_DAYS,
+                    dump_gap_days: float = TESS_DUMP_GAP_DAYS, barycentric_amplitude: float = 0.0,
+                    barycentric_epoch: float = BTJD_TO_CATALOGUE + TESS_SECTOR1_START_BTJD):
+    """Barycentric time stamps (BJD - 2400000) of a TESS target observed in some sectors.
+
+    Each sector is two spacecraft orbits; the downlink at each perigee leaves
+    a gap of ``orbit_gap_days`` in the middle of the sector and at its end.
+    Momentum dumps every ``dump_interval_days`` remove ``dump_gap_days``.
+    Cadences lie on one grid ``t0 + n * cadence`` per sector.  Consecutive
+    sectors make a continuous-viewing-zone star (e.g. ``"1-13"``: a year).
+
+    Parameters
+    ----------
+    sectors : int, str or iterable of int
+        TESS sectors (:func:`parse_sectors`).
+    cadence_s : float or callable, optional
+        Sampling interval [s] (20, 120, 200, 600 or 1800 in the real data), or a
+        function sector -> cadence (e.g. :func:`ffi_cadence_s`).
+    gaps : bool, optional
+        Leave out the orbit and momentum-dump gaps.
+    orbit_gap_days, dump_interval_days, dump_gap_days : float, optional
+        Gap lengths and dump interval [d]; ``dump_interval_days=None``: no dumps.
+    barycentric_amplitude : float, optional
+        Amplitude [s] of a sinusoidal (one-year) light-time correction from the
+        spacecraft to the barycentre, ~500 cos(ecliptic latitude) s; 0 (default)
+        gives uniform stamps (a star at an ecliptic pole, the CVZ).
+    barycentric_epoch : float, optional
+        Upward zero crossing of that correction [BJD - 2400000].
+
+    Returns
+    -------
+    time : numpy.ndarray
+        BJD - 2400000 [d], strictly increasing.
+    sector : numpy.ndarray of int16
+        Sector of each point.
+    cadence : numpy.ndarray of float64
+        Sampling interval of each point [s].
+    """
+    times, secs, cads = [], [], []
+    for s, (ta, tb) in tess_sector_windows(sectors).items():
+        dt_s = float(cadence_s(s) if callable(cadence_s) else cadence_s)
+        if not dt_s > 0:
+            raise ValueError(f"cadence must be positive, got {dt_s}")
+        dt = dt_s / DAY
+        t = ta + dt * np.arange(int(np.floor((tb - ta - (orbit_gap_days if gaps else 0.0)) / dt)))
+        if gaps:
+            mid = ta + 0.5 * (tb - ta)
+            keep = ~((t >= mid - 0.5 * orbit_gap_days) & (t < mid + 0.5 * orbit_gap_days))
+            if dump_interval_days:
+                for orbit_start in (ta, mid + 0.5 * orbit_gap_days):
+                    dumps = orbit_start + dump_interval_days * np.arange(1, 10)
+                    for d in dumps[dumps < orbit_start + 0.5 * (tb - ta) - orbit_gap_days]:
+                        keep &= ~((t >= d) & (t < d + dump_gap_days))
+            t = t[keep]
+        times.append(t)
+        secs.append(np.full(t.size, s, dtype="int16"))
+        cads.append(np.full(t.size, dt_s))
+    t_sc = np.concatenate(times)
+    time = t_sc + barycentric_correction(t_sc, barycentric_amplitude, barycentric_epoch, 365.25) / DAY
+    return time, np.concatenate(secs), np.concatenate(cads)
+
+
+def tess_noise_mmag(tmag: float, cadence_s: float = 120.0) -> float:
+    """White-noise level of one TESS cadence [mmag ~ ppt] for a star of TESS magnitude ``tmag``.
+
+    Photon noise of 1.5e4 e-/s at T = 10 (Sullivan et al. 2015), in quadrature with
+    a floor of 30 ppm per hour scaled to the cadence, and a read and sky
+    term that makes faint stars (T > 13) noisier.  A rough model (good to a factor of ~2
+    against the scatter of the archive's light curves), for simulations only.
+    """
+    if not cadence_s > 0:
+        raise ValueError(f"cadence must be positive, got {cadence_s}")
+    electrons = 1.5e4 * float(cadence_s) * 10.0 ** (-0.4 * (float(tmag) - 10.0))
+    background = 2.5e2 * float(cadence_s)  # sky + read noise per cadence [e-], ~T = 16 star
+    shot = 1e6 * np.sqrt(electrons + background) / electrons
+    floor = 30.0 * np.sqrt(3600.0 / float(cadence_s))
+    return float(np.hypot(shot, floor) / 1e3)

@@ -3,6 +3,8 @@
 * :func:`write_kepler_fits`: one Kepler long-cadence FITS file per quarter, in
   the modern MAST layout (what :func:`phasemod.io.read_lightcurve` reads), with
   optional injected quality flags and NaN cadences for tests;
+* :func:`write_tess_fits`: one TESS FITS file per sector in the archive's
+  layouts (SPOC 2-min / 20-s, TESS-SPOC and QLP FFI light curves);
 * :func:`write_text_lightcurve`: a text table (time + flux or magnitude
   [+ error]) in any of the time and flux conventions the text reader accepts;
 * :func:`write_lightcurve_parquet`: the canonical Parquet file (from
@@ -23,13 +25,29 @@ import pandas as pd
 from astropy.io import fits
 
 from phasemod import __version__
-from phasemod.constants import BJD_REFERENCE, BKJD_OFFSET, BKJD_TO_CATALOGUE, KEPLER_LC_CADENCE
+from phasemod.constants import (
+    BJD_REFERENCE,
+    BKJD_OFFSET,
+    BKJD_TO_CATALOGUE,
+    BTJD_OFFSET,
+    BTJD_TO_CATALOGUE,
+    DAY,
+    KEPLER_LC_CADENCE,
+)
 from phasemod.io.parquet import write_lightcurve_parquet
 from phasemod.io.quarters import quarter_of
 from phasemod.io.canonical import LightCurveError, validate_lightcurve
 from phasemod.seeding import target_rng
 
-__all__ = ["write_kepler_fits", "write_text_lightcurve", "write_lightcurve_parquet", "ARCHIVE_TIMESTAMPS"]
+__all__ = [
+    "write_kepler_fits",
+    "write_text_lightcurve",
+    "write_lightcurve_parquet",
+    "ARCHIVE_TIMESTAMPS",
+    "TESS_LAYOUTS",
+    "tess_file_name",
+    "write_tess_fits",
+]
 
 #: The 13-digit time stamp (YYYYDDDHHMMSS, end of the quarter's data) that the
 #: archive puts in long-cadence file names, ``kplr{kic:09d}-{stamp}_llc.fits``.
@@ -257,7 +275,7 @@ def write_kepler_fits(
     return paths
 
 
-_TIME_HEADERS = {"bjd": "time_bjd", "bjd-2400000": "time_bjd-2400000", "bkjd": "time_bkjd"}
+_TIME_HEADERS = {"bjd": "time_bjd", "bjd-2400000": "time_bjd-2400000", "bkjd": "time_bkjd", "btjd": "time_btjd"}
 _FLUX_HEADERS = {
     "mmag": ("flux_mmag", "flux_err_mmag"),
     "mag": ("mag", "mag_err"),
@@ -285,8 +303,9 @@ def write_text_lightcurve(
         Canonical light curve.
     path : str or pathlib.Path
         Output file.
-    time_format : {'bjd', 'bjd-2400000', 'bkjd'}, optional
-        Column 1: BJD, BJD - 2400000 or BKJD [d].
+    time_format : {'bjd', 'bjd-2400000', 'bkjd', 'btjd'}, optional
+        Column 1: BJD, BJD - 2400000, BKJD or BTJD [d] (the header names BKJD and
+        BTJD, ``time_bkjd`` / ``time_btjd``, which the reader takes as given).
     flux_type : {'mmag', 'mag', 'flux'}, optional
         Column 2: mmag as stored; magnitude ``mag_zero - flux / 1000`` (brighter
         = smaller); or normalised flux ``1 + flux / 1000``.
@@ -322,6 +341,8 @@ def write_text_lightcurve(
         col_t = t + BJD_REFERENCE
     elif time_format == "bkjd":
         col_t = t - BKJD_TO_CATALOGUE
+    elif time_format == "btjd":
+        col_t = t - BTJD_TO_CATALOGUE
     else:
         col_t = t
     if flux_type == "mmag":
@@ -352,3 +373,237 @@ def write_text_lightcurve(
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+# ---------------------------------------------------------------------------
+# TESS
+# ---------------------------------------------------------------------------
+
+#: TESS file layouts :func:`write_tess_fits` writes: the SPOC target light curves (2-min
+#: ``_lc.fits``, 20-s ``_fast-lc.fits``) and the FFI high-level products TESS-SPOC and QLP.
+TESS_LAYOUTS = ("spoc", "tess-spoc", "qlp")
+
+
+def tess_file_name(tic: int, sector: int, layout: str = "spoc", cadence_s: float = 120.0) -> str:
+    """The archive's file name of one TESS light curve.
+
+    ``tess{stamp}-s{sector:04d}-{tic:016d}-{scid:04d}-s_lc.fits`` (SPOC 2 min; 20 s:
+    ``-a_fast-lc.fits``), ``hlsp_tess-spoc_tess_phot_{tic:016d}-s{sector:04d}_tess_v1_lc.fits``,
+    ``hlsp_qlp_tess_ffi_s{sector:04d}-{tic:016d}_tess_v01_llc.fits``.  The SPOC time
+    stamp and spacecraft-configuration id are made up from the sector (the real ones differ).
+    """
+    tic, sector = int(tic), int(sector)
+    if layout == "spoc":
+        stamp = f"{2018 + (sector + 5) // 13:04d}{(sector * 27) % 365 + 1:03d}000000"
+        kind = "a_fast-lc" if cadence_s < 60 else "s_lc"
+        return f"tess{stamp}-s{sector:04d}-{tic:016d}-{120 + 2 * sector:04d}-{kind}.fits"
+    if layout == "tess-spoc":
+        return f"hlsp_tess-spoc_tess_phot_{tic:016d}-s{sector:04d}_tess_v1_lc.fits"
+    if layout == "qlp":
+        return f"hlsp_qlp_tess_ffi_s{sector:04d}-{tic:016d}_tess_v01_llc.fits"
+    raise ValueError(f"layout must be one of {TESS_LAYOUTS}, got {layout!r}")
+
+
+def write_tess_fits(
+    lc: pd.DataFrame,
+    directory,
+    tic: int,
+    layout: str = "spoc",
+    *,
+    sector=None,
+    cadence_s=None,
+    flux_level: float = 1e5,
+    quality=None,
+    flag_fraction: float = 0.0,
+    flag_bits=(32, 128, 1024),
+    nan_fraction: float = 0.0,
+    sap_trend: float = 0.0,
+    seed: int = 0,
+    checksum: bool = True,
+    ra: float | None = None,
+    dec: float | None = None,
+    tessmag: float | None = None,
+) -> list[Path]:
+    """Write a light curve as TESS FITS files, one per sector, in the archive's layouts.
+
+    ``spoc`` and ``tess-spoc``: primary header ``TELESCOP='TESS'``, ``OBJECT='TIC n'``,
+    ``TICID``, ``SECTOR``, ``CAMERA``, ``CCD``, ``ORIGIN='NASA/Ames'`` (and ``RA_OBJ``,
+    ``DEC_OBJ``, ``TESSMAG`` where given); a ``LIGHTCURVE`` table with TIME (BTJD =
+    BJD - 2457000 [d], float64), TIMECORR, CADENCENO, SAP_FLUX, SAP_FLUX_ERR, SAP_BKG,
+    SAP_BKG_ERR, PDCSAP_FLUX, PDCSAP_FLUX_ERR [e-/s, float32] and QUALITY (int32), with
+    BJDREFI=2457000, BJDREFF=0, TIMEUNIT='d', TIMESYS='TDB', TSTART, TSTOP, TIMEDEL [d];
+    and an ``APERTURE`` image.  ``qlp``: ``ORIGIN='MIT/QLP'``; a ``LIGHTCURVE`` table with
+    TIME, CADENCENO, SAP_FLUX (normalised to 1), KSPSAP_FLUX, KSPSAP_FLUX_ERR (sectors
+    1-55; DET_FLUX, DET_FLUX_ERR from sector 56), QUALITY, ORBITID, SAP_X, SAP_Y, SAP_BKG,
+    SAP_BKG_ERR.  Names as :func:`tess_file_name`.
+
+    Parameters
+    ----------
+    lc : pandas.DataFrame
+        Canonical light curve (time BJD - 2400000, flux and flux_err [mmag]).
+    directory : str or pathlib.Path
+        Output folder (created if needed).
+    tic : int
+        TESS Input Catalog id.
+    layout : {'spoc', 'tess-spoc', 'qlp'}, optional
+    sector : int or array_like, optional
+        Sector of every point; default the light curve's ``sector`` column.
+    cadence_s : float or array_like, optional
+        Cadence [s] (TIMEDEL); default the light curve's ``cadence`` column, else the
+        median time step of each sector.
+    flux_level : float, optional
+        Median flux [e-/s] of the SPOC columns (QLP's SAP_FLUX is normalised to 1).
+    quality : array_like of int, optional
+        QUALITY of every point (same order as ``lc``); overrides ``flag_fraction``.
+    flag_fraction, flag_bits : optional
+        Fraction of cadences given one of ``flag_bits`` at random (for tests).
+    nan_fraction : float, optional
+        Fraction of unflagged cadences whose PDCSAP (QLP: SAP and KSPSAP) flux is NaN.
+    sap_trend : float, optional
+        SPOC: SAP_FLUX = 0.97 PDCSAP_FLUX (1 + sap_trend x), x from -1 to 1 across the sector.
+    seed : int, optional
+        Config seed of the random flags (:func:`phasemod.seeding.target_rng`).
+    checksum : bool, optional
+        Write CHECKSUM/DATASUM keywords.
+    ra, dec, tessmag : float, optional
+        ``RA_OBJ``, ``DEC_OBJ`` [deg] and ``TESSMAG`` [mag], left out when not given.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in sector order.
+    """
+    validate_lightcurve(lc, name="light curve to write")
+    if layout not in TESS_LAYOUTS:
+        raise ValueError(f"layout must be one of {TESS_LAYOUTS}, got {layout!r}")
+    n = len(lc)
+    if sector is None:
+        if "sector" not in lc:
+            raise ValueError("the light curve has no sector column: pass sector=")
+        sector = lc["sector"].to_numpy()
+    sectors = np.broadcast_to(np.asarray(sector, dtype="int64"), (n,))
+    if (sectors < 1).any():
+        raise ValueError("every point needs a TESS sector >= 1")
+    if cadence_s is None and "cadence" in lc:
+        cadence_s = lc["cadence"].to_numpy()
+    cadences = None if cadence_s is None else np.broadcast_to(np.asarray(cadence_s, dtype="float64"), (n,))
+    tic = int(tic)
+    directory = Path(directory)
+    rng = target_rng(seed, f"TIC {tic}", f"write_tess_fits/{layout}")
+    if quality is not None:
+        quality = np.asarray(quality, dtype="int64")
+        if quality.shape != (n,):
+            raise ValueError(f"quality must have one value per point ({n}), got shape {quality.shape}")
+    else:
+        quality = np.zeros(n, dtype="int64")
+        flagged = rng.random(n) < flag_fraction
+        quality[flagged] = rng.choice(np.asarray(flag_bits, dtype="int64"), size=int(flagged.sum()))
+    gapped = (rng.random(n) < nan_fraction) & (quality == 0)
+    time_btjd = lc["time"].to_numpy() - BTJD_TO_CATALOGUE
+    rel = 1.0 + 1e-3 * lc["flux"].to_numpy()
+    rel_err = 1e-3 * lc["flux_err"].to_numpy()
+
+    paths = []
+    for s in np.unique(sectors):
+        sel = sectors == s
+        t = time_btjd[sel]
+        if cadences is not None:
+            step_s = float(np.median(cadences[sel]))
+        else:
+            step_s = float(np.median(np.diff(t))) * DAY if t.size > 1 else 120.0
+        step = step_s / DAY
+        x = np.linspace(-1.0, 1.0, t.size) if t.size > 1 else np.zeros(t.size)
+        cadenceno = np.round((t - t[0]) / step).astype("int64") + 10_000 * int(s)
+        primary = fits.PrimaryHDU()
+        h = primary.header
+        h["TELESCOP"] = ("TESS", "telescope")
+        h["INSTRUME"] = ("TESS Photometer", "detector type")
+        h["OBJECT"] = (f"TIC {tic}", "string version of TICID")
+        h["TICID"] = (tic, "unique tess target identifier")
+        h["SECTOR"] = (int(s), "Observing sector")
+        h["CAMERA"] = (1 + (tic + int(s)) % 4, "Camera number")
+        h["CCD"] = (1 + (tic // 4 + int(s)) % 4, "CCD chip number")
+        h["ORIGIN"] = ("MIT/QLP" if layout == "qlp" else "NASA/Ames", "institution responsible for file")
+        for key, value, comment in (("RA_OBJ", ra, "[deg] right ascension"),
+                                    ("DEC_OBJ", dec, "[deg] declination"),
+                                    ("TESSMAG", tessmag, "[mag] TESS magnitude")):
+            if value is not None:
+                h[key] = (float(value), comment)
+        # The archive's SPOC files name the exporting module in CREATOR (readers such as lightkurve look for it).
+        creator = f"phasemod-{__version__}" + ("" if layout == "qlp" else " LightCurveExporterPipelineModule")
+        h["CREATOR"] = (creator, "synthetic file")
+        if layout != "spoc":
+            h["HLSPLEAD"] = ("phasemod", "synthetic stand-in for the HLSP")
+        f = rel[sel]
+        e = rel_err[sel]
+        nan = gapped[sel]
+        if layout == "qlp":
+            late = int(s) >= 56
+            det, det_err = ("DET_FLUX", "DET_FLUX_ERR") if late else ("KSPSAP_FLUX", "KSPSAP_FLUX_ERR")
+            sap = f * (1.0 + sap_trend * x)
+            sap[nan] = np.nan
+            kf = f.copy()
+            kf[nan] = np.nan
+            columns = [
+                fits.Column("TIME", "D", unit="BTJD", array=t),
+                fits.Column("CADENCENO", "J", array=cadenceno.astype("int32")),
+                fits.Column("SAP_FLUX", "E", unit="relative flux", array=sap.astype("float32")),
+                fits.Column(det, "E", unit="relative flux", array=kf.astype("float32")),
+                fits.Column(det_err, "E", unit="relative flux", array=np.where(np.isfinite(e), e, 0.0).astype("float32")),
+                fits.Column("QUALITY", "J", array=quality[sel].astype("int32")),
+                fits.Column("ORBITID", "J", array=np.where(x < 0, 2 * int(s) + 7, 2 * int(s) + 8).astype("int32")),
+                fits.Column("SAP_X", "E", unit="pixels", array=np.full(t.size, 1024.5, dtype="float32")),
+                fits.Column("SAP_Y", "E", unit="pixels", array=np.full(t.size, 1024.5, dtype="float32")),
+                fits.Column("SAP_BKG", "E", unit="relative flux", array=np.zeros(t.size, dtype="float32")),
+                fits.Column("SAP_BKG_ERR", "E", unit="relative flux", array=np.zeros(t.size, dtype="float32")),
+            ]
+        else:
+            pdc = flux_level * f
+            pdc_err = flux_level * e
+            sap = 0.97 * pdc * (1.0 + sap_trend * x)
+            sap_err = 0.97 * np.where(np.isfinite(pdc_err), pdc_err, 0.0)
+            pdc[nan] = np.nan
+            pdc_err[nan] = np.nan
+            columns = [
+                fits.Column("TIME", "D", unit="BJD - 2457000, days", array=t),
+                fits.Column("TIMECORR", "E", unit="d", array=np.zeros(t.size, dtype="float32")),
+                fits.Column("CADENCENO", "J", array=cadenceno.astype("int32")),
+                fits.Column("SAP_FLUX", "E", unit="e-/s", array=sap.astype("float32")),
+                fits.Column("SAP_FLUX_ERR", "E", unit="e-/s", array=sap_err.astype("float32")),
+                fits.Column("SAP_BKG", "E", unit="e-/s", array=np.zeros(t.size, dtype="float32")),
+                fits.Column("SAP_BKG_ERR", "E", unit="e-/s", array=np.zeros(t.size, dtype="float32")),
+                fits.Column("PDCSAP_FLUX", "E", unit="e-/s", array=pdc.astype("float32")),
+                fits.Column("PDCSAP_FLUX_ERR", "E", unit="e-/s", array=pdc_err.astype("float32")),
+                fits.Column("QUALITY", "J", array=quality[sel].astype("int32")),
+            ]
+        table = fits.BinTableHDU.from_columns(columns, name="LIGHTCURVE")
+        hdr = table.header
+        hdr["TELESCOP"] = "TESS"
+        hdr["OBJECT"] = f"TIC {tic}"
+        hdr["TICID"] = tic
+        hdr["SECTOR"] = int(s)
+        hdr["TIMEREF"] = ("SOLARSYSTEM", "barycentric correction applied to times")
+        hdr["TASSIGN"] = ("SPACECRAFT", "where time is assigned")
+        hdr["TIMESYS"] = ("TDB", "time system is Barycentric Dynamical Time (TDB)")
+        hdr["BJDREFI"] = (int(BTJD_OFFSET), "integer part of BTJD reference date")
+        hdr["BJDREFF"] = (0.0, "fraction of the day in BTJD reference date")
+        hdr["TIMEUNIT"] = ("d", "time unit for TIME, TSTART and TSTOP")
+        hdr["TSTART"] = (float(t.min()), "observation start time in BTJD")
+        hdr["TSTOP"] = (float(t.max()), "observation stop time in BTJD")
+        hdr["TELAPSE"] = (float(t.max() - t.min()), "[d] TSTOP - TSTART")
+        hdr["TIMEDEL"] = (step, "[d] time resolution of data")
+        hdus = [primary, table]
+        if layout != "qlp":
+            aperture = fits.ImageHDU(np.full((11, 11), 3, dtype="int32"), name="APERTURE")
+            aperture.header["TELESCOP"] = "TESS"
+            hdus.append(aperture)
+        path = directory / tess_file_name(tic, int(s), layout, step_s)
+        tmp = _atomic(path)
+        try:
+            fits.HDUList(hdus).writeto(tmp, overwrite=True, checksum=checksum)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        paths.append(path)
+    return paths
