@@ -154,6 +154,33 @@ properties:
         type: string
         default: https://archive.stsci.edu/pub/kepler/lightcurves
         description: Archive root, in its Kepler light-curve folder layout.
+      tess_base_url:
+        type: string
+        default: https://archive.stsci.edu/missions/tess
+        description: Archive root of the TESS mission tree; SPOC light curves (2 min, 20 s) of `tic` rows are in tid/s{sector}/{tic16 in four parts}/.
+      hlsp_base_url:
+        type: string
+        default: https://archive.stsci.edu/hlsps
+        description: Archive root of the high-level science products; the FFI light curves of TESS-SPOC (tess-spoc/s{sector}/target/...) and QLP (qlp/s{sector}/...).
+      tess_products:
+        type: array
+        items:
+          enum: [spoc, tess-spoc, qlp]
+        default: [spoc, tess-spoc, qlp]
+        description: TESS products looked for, in order of preference; each sector takes the first that has the star (SPOC 2-min before the FFI light curves).
+      tess_sectors:
+        type: [string, "null"]
+        default: null
+        description: Sectors searched for `tic` rows without a `sectors` column (e.g. "14-26;40-41"); null = 1 to tess_max_sector (one listing per sector and product, so give the sectors where known).
+      tess_max_sector:
+        type: integer
+        minimum: 1
+        default: 100
+        description: Last sector searched when no sectors are given.
+      tess_fast:
+        type: boolean
+        default: false
+        description: Also download SPOC 20-s light curves (*_fast-lc.fits, ~6 times the size of the 2-min files; the reader then keeps the 20-s data of that sector).
       cache_dir:
         type: string
         default: resources/mast

@@ -9,6 +9,12 @@ largest number served at once, and misbehaves on demand (:meth:`MastMirror.fault
 slow, trickling, dropped, oversize or mislabelled responses, error statuses
 with ``Retry-After``, redirects. With a certificate (:func:`self_signed_certificate`)
 it serves HTTPS as ``localhost``. Nothing here touches the network beyond 127.0.0.1.
+
+TESS: :func:`build_tess_mirror` lays TESS light curves out in the archive's TESS
+layout under ``{root}/tess`` (SPOC, served as ``/missions/tess``: ``tid/s{sector}/``
+and the TIC id in four parts) and ``{root}/hlsps`` (TESS-SPOC and QLP FFI light
+curves, served as ``/hlsps``), with decoy target-pixel files a downloader must skip;
+:attr:`MastMirror.tess_base_url` and :attr:`MastMirror.hlsp_base_url` address them.
 """
 
 from __future__ import annotations
@@ -34,6 +40,9 @@ from phasemod.seeding import target_rng
 
 #: URL path under which the mirror root is served (as on the real archive).
 URL_PREFIX = "/pub/kepler/lightcurves"
+#: URL paths of the TESS trees, served from ``{root}/tess`` and ``{root}/hlsps``.
+TESS_PREFIX = "/missions/tess"
+HLSP_PREFIX = "/hlsps"
 
 
 # ---------------------------------------------------------------------------
@@ -137,6 +146,73 @@ def build_mirror(root, stars: dict) -> dict:
     for directory in sorted({p for p in root.rglob("*") if p.is_dir()} | {root}):
         rel = directory.relative_to(root).as_posix()
         _write_index(directory, f"{URL_PREFIX}/{rel}/" if rel != "." else f"{URL_PREFIX}/")
+    return files
+
+
+def fake_tess_lightcurve(tic: int, sectors=(14, 15), cadence_s: float = 120.0, days: float | None = 4.0,
+                         seed: int = 0):
+    """A small TESS light curve: one mode at 15.3 c/d plus noise, with ``sector`` and ``cadence`` columns.
+
+    With ``days`` only the first ``days`` of each sector are kept, so the files stay small.
+    """
+    from phasemod.simulate.timestamps import tess_timestamps
+
+    t, sector, cadence = tess_timestamps(sectors, cadence_s)
+    if days is not None:
+        first = {s: t[sector == s].min() for s in np.unique(sector)}
+        keep = np.array([ti - first[si] < days for ti, si in zip(t, sector)])
+        t, sector, cadence = t[keep], sector[keep], cadence[keep]
+    rng = target_rng(seed, f"TIC {tic}", "mast-mirror")
+    flux = 2.0 * np.cos(2 * np.pi * 15.3 * t) + rng.normal(0.0, 0.1, t.size)
+    return make_lightcurve(t, flux, np.full(t.size, 0.1), -1, sector=sector, cadence=cadence)
+
+
+def tess_folder(root, tic: int, sector: int, product: str) -> Path:
+    """The folder of one star's files of one sector and product in a TESS mirror tree."""
+    t = f"{int(tic):016d}"
+    parts = (t[0:4], t[4:8], t[8:12], t[12:16])
+    if product == "spoc":
+        return Path(root, "tess", "tid", f"s{sector:04d}", *parts)
+    if product == "tess-spoc":
+        return Path(root, "hlsps", "tess-spoc", f"s{sector:04d}", "target", *parts)
+    return Path(root, "hlsps", "qlp", f"s{sector:04d}", *parts)
+
+
+def write_tess_star(root, tic: int, products: dict) -> list[Path]:
+    """Write one TESS star into the mirror: ``products`` maps 'spoc' / 'tess-spoc' / 'qlp' to a light curve.
+
+    Each sector's files go to its own folder (:func:`tess_folder`); SPOC folders also get a
+    decoy target-pixel file (``*_tp.fits``), which a downloader must skip.
+    """
+    from phasemod.simulate.writers import write_tess_fits
+
+    written = []
+    for product, lc in products.items():
+        for sector in np.unique(lc["sector"]):
+            part = lc[lc["sector"] == sector].reset_index(drop=True)
+            folder = tess_folder(root, tic, int(sector), product)
+            paths = write_tess_fits(part, folder, tic, product)
+            written.extend(paths)
+            if product == "spoc":
+                decoy = folder / paths[0].name.replace("_lc.fits", "_tp.fits").replace("_fast-lc", "_fast-tp")
+                decoy.write_bytes(b"SIMPLE  =                    T" + b" " * 2850)
+    return sorted(written)
+
+
+def build_tess_mirror(root, stars: dict) -> dict:
+    """Build the TESS trees of a mirror (with HTML indexes): TIC id -> {product: light curve}.
+
+    Returns TIC id -> list of its light-curve files.
+    """
+    root = Path(root)
+    files = {tic: write_tess_star(root, tic, products) for tic, products in stars.items()}
+    for sub, prefix in (("tess", TESS_PREFIX), ("hlsps", HLSP_PREFIX)):
+        base = root / sub
+        if not base.is_dir():
+            continue
+        for directory in sorted({p for p in base.rglob("*") if p.is_dir()} | {base}):
+            rel = directory.relative_to(base).as_posix()
+            _write_index(directory, f"{prefix}/{rel}/" if rel != "." else f"{prefix}/")
     return files
 
 
@@ -255,11 +331,14 @@ class _Handler(BaseHTTPRequestHandler):
             self.send_header("Content-Length", "0")
             self.end_headers()
             return
-        if not (path == URL_PREFIX or path.startswith(URL_PREFIX + "/")):
+        trees = ((URL_PREFIX, state.root), (TESS_PREFIX, state.root / "tess"), (HLSP_PREFIX, state.root / "hlsps"))
+        tree = next(((p, r) for p, r in trees if path == p or path.startswith(p + "/")), None)
+        if tree is None:
             return self._status(record, 404)
-        rel = path[len(URL_PREFIX) :].strip("/")
-        target = (state.root / rel).resolve()
-        if state.root.resolve() not in (target, *target.parents):
+        prefix, root = tree
+        rel = path[len(prefix) :].strip("/")
+        target = (root / rel).resolve()
+        if root.resolve() not in (target, *target.parents):
             return self._status(record, 403)
         if target.is_dir():
             if not path.endswith("/"):
@@ -443,6 +522,16 @@ class MastMirror:
     def base_url(self) -> str:
         """What to pass as ``base_url`` to the downloader."""
         return f"{self.scheme}://{self.host}:{self.port}{URL_PREFIX}"
+
+    @property
+    def tess_base_url(self) -> str:
+        """What to pass as ``tess_base_url`` to the TESS downloader."""
+        return f"{self.scheme}://{self.host}:{self.port}{TESS_PREFIX}"
+
+    @property
+    def hlsp_base_url(self) -> str:
+        """What to pass as ``hlsp_base_url`` to the TESS downloader."""
+        return f"{self.scheme}://{self.host}:{self.port}{HLSP_PREFIX}"
 
     def fault(self, name: str, kind: str, times: int | None = 1, **params) -> None:
         """Misbehave on the next ``times`` requests whose last path part is ``name``.

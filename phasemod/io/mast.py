@@ -1,4 +1,11 @@
-"""Download Kepler long-cadence light curves from the MAST archive.
+"""Download Kepler long-cadence and TESS light curves from the MAST archive.
+
+TESS (:func:`download_tess_lightcurves`, at the end of this module): one
+folder per star, sector and product in the archive's TESS layout, SPOC
+``{tess_base_url}/tid/s{sector:04d}/{tic16[0:4]}/{tic16[4:8]}/{tic16[8:12]}/{tic16[12:16]}/``
+and the FFI light curves under ``{hlsp_base_url}/tess-spoc/`` and ``qlp/``,
+cached in ``{cache_dir}/tic{tic16}/`` with the same transfers, checks and
+manifest as the Kepler files below.
 
 The archive keeps one directory per star,
 ``{base_url}/{kic9[0:4]}/{kic9}/``, where ``kic9`` is the Kepler Input
@@ -175,6 +182,10 @@ class DownloadResult:
         File name -> reason, for every file not obtained.
     messages : list of str
         Human-readable log of what happened (retries, refetches, failures).
+    tic : int or None
+        TESS Input Catalog id, for :func:`download_tess_lightcurves` (``kic`` is then None).
+    sectors : dict
+        TESS: sector -> product of the files in ``paths``.
     """
 
     kic: int
@@ -186,6 +197,8 @@ class DownloadResult:
     sha256: dict = field(default_factory=dict)
     failed: dict = field(default_factory=dict)
     messages: list = field(default_factory=list)
+    tic: int | None = None
+    sectors: dict = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------
@@ -640,7 +653,7 @@ def _describe(exc: BaseException) -> str:
 _FITS_CHECK_LOCK = threading.Lock()
 
 
-def check_kepler_fits(path, name: str | None = None) -> str:
+def check_kepler_fits(path, name: str | None = None, layouts: dict | None = None) -> str:
     """Check that a file is an intact Kepler light curve and return its layout.
 
     The file must open as FITS, be complete and end with its last HDU (the
@@ -659,12 +672,15 @@ def check_kepler_fits(path, name: str | None = None) -> str:
         A FITS file.
     name : str, optional
         Name to use in error messages (default: the file's own name).
+    layouts : dict, optional
+        Layout name -> required columns (default :data:`REQUIRED_COLUMNS`,
+        Kepler's; :data:`TESS_REQUIRED_COLUMNS` for TESS files).
 
     Returns
     -------
     str
         ``"modern"`` (TIME, PDCSAP_FLUX, SAP_QUALITY) or ``"legacy"``
-        (barytime, ap_corr_flux).
+        (barytime, ap_corr_flux); with ``layouts``, its key.
 
     Raises
     ------
@@ -673,6 +689,7 @@ def check_kepler_fits(path, name: str | None = None) -> str:
     """
     path = Path(path)
     label = name or path.name
+    layouts = REQUIRED_COLUMNS if layouts is None else layouts
     try:
         with _FITS_CHECK_LOCK, warnings.catch_warnings():
             # Later filters take precedence: ignore harmless header warnings of
@@ -695,15 +712,15 @@ def check_kepler_fits(path, name: str | None = None) -> str:
                     raise _NotLightCurve(f"{label}: no binary-table extension")
                 table = tables[0]
                 columns = {c.upper() for c in table.columns.names}
-                for layout, required in REQUIRED_COLUMNS.items():
+                for layout, required in layouts.items():
                     if all(c in columns for c in required):
                         if table.data is None or len(table.data) == 0:
                             raise _NotLightCurve(f"{label}: light-curve table has no rows")
                         return layout
+                wanted = " (or ".join(", ".join(cols) + f" [{key}]" for key, cols in layouts.items())
                 raise _NotLightCurve(
                     f"{label}: table {table.name!r} lacks the columns "
-                    f"{', '.join(REQUIRED_COLUMNS['modern'])} (or legacy "
-                    f"{', '.join(REQUIRED_COLUMNS['legacy'])}); has {sorted(columns)[:8]}"
+                    f"{wanted}{')' * (len(layouts) - 1)}; has {sorted(columns)[:8]}"
                 )
     except _NotLightCurve:
         raise
@@ -833,12 +850,12 @@ def _remove(path) -> None:
         pass
 
 
-def _read_manifest(directory: Path) -> dict | None:
+def _read_manifest(directory: Path, pattern=_LLC_NAME) -> dict | None:
     """The cache manifest, or None if absent or unreadable (then we list again)."""
     try:
         manifest = json.loads((directory / MANIFEST_NAME).read_text())
         files = manifest["files"]
-        if isinstance(files, dict) and all(_LLC_NAME.match(n) for n in files):
+        if isinstance(files, dict) and all(pattern.match(n) for n in files):
             return manifest
     except (OSError, ValueError, KeyError, TypeError):
         pass
@@ -1083,11 +1100,12 @@ def _from_cache(directory: Path, result: DownloadResult, note, allow_partial: bo
     return result
 
 
-#: Columns of the table :func:`download_targets` returns.
-REPORT_COLUMNS = ("kic", "files", "downloaded", "status", "reason")
+#: Columns of the table :func:`download_targets` returns (``tic``: TESS stars, ``kic`` then missing).
+REPORT_COLUMNS = ("kic", "files", "downloaded", "status", "reason", "tic")
 
 
-def download_targets(kics: Iterable, cache_dir, log=None, **settings) -> pd.DataFrame:
+def download_targets(kics: Iterable, cache_dir, log=None, *, tics: Iterable = (), tic_sectors=None,
+                     **settings) -> pd.DataFrame:
     """Download every star of a list into the cache, for a later offline survey.
 
     Meant for a node with internet (a cluster's login node: ``snakemake
@@ -1106,21 +1124,29 @@ def download_targets(kics: Iterable, cache_dir, log=None, **settings) -> pd.Data
         Cache root, as for :func:`download_kepler_lightcurves`.
     log : callable or logging.Logger, optional
         Receives progress messages (default: this module's logger).
+    tics : iterable, optional
+        TESS Input Catalog ids (:func:`normalize_tic`), fetched after the Kepler
+        stars with :func:`download_tess_lightcurves`.
+    tic_sectors : dict, optional
+        TIC id -> the sectors to look in (a targets table's ``sectors`` column);
+        default the ``tess_sectors`` setting.
     **settings
-        Further keyword arguments of :func:`download_kepler_lightcurves`
-        (the ``mast`` settings but ``cache_dir``). ``offline`` is ignored:
-        this is the step that goes online.
+        The ``mast`` settings but ``cache_dir`` (:func:`split_settings` gives
+        each downloader its own). ``offline`` is ignored: this is the step
+        that goes online.
 
     Returns
     -------
     pandas.DataFrame
-        One row per distinct star, in the order given (columns
+        One row per distinct star, in the order given, Kepler stars first (columns
         :data:`REPORT_COLUMNS`): ``kic`` (nullable int; missing where the
-        value is not a Kepler ID), ``files`` (long-cadence files ready in the
-        cache), ``downloaded`` (of those, fetched now), ``status`` (``ok`` or
-        ``failed``) and ``reason`` (empty when ok).
+        value is not a Kepler ID, and for TESS stars), ``files`` (light-curve
+        files ready in the cache), ``downloaded`` (of those, fetched now),
+        ``status`` (``ok`` or ``failed``), ``reason`` (empty when ok) and ``tic``
+        (nullable int, TESS stars).
     """
-    settings = {**settings, "offline": False}
+    kepler_settings, tess_settings = split_settings({**settings, "offline": False})
+    settings = kepler_settings
     sink = _make_sink(log)
     rows, seen = [], set()
 
@@ -1146,8 +1172,32 @@ def download_targets(kics: Iterable, cache_dir, log=None, **settings) -> pd.Data
             row(kic, None, "failed", f"{type(exc).__name__}: {exc}")
         else:
             row(kic, got, "ok", "; ".join(f"{n}: {r}" for n, r in got.failed.items()))
+    seen_tic = set()
+    for value in tics:
+        before = len(rows)
+        try:
+            tic = normalize_tic(value)
+        except DownloadError as exc:
+            row(None, None, "failed", str(exc))
+            rows[before]["tic"] = None
+            continue
+        if tic in seen_tic:
+            continue
+        seen_tic.add(tic)
+        sectors = (tic_sectors or {}).get(tic)
+        extra = {"sectors": sectors} if sectors else {}
+        try:
+            got = download_tess_lightcurves(tic, cache_dir, log=log, **{**tess_settings, **extra})
+        except DownloadError as exc:
+            row(None, exc.result, "failed", str(exc))
+        except Exception as exc:  # noqa: BLE001 - as above: the other stars still get fetched
+            row(None, None, "failed", f"{type(exc).__name__}: {exc}")
+        else:
+            row(None, got, "ok", "; ".join(f"{n}: {r}" for n, r in got.failed.items()))
+        rows[before]["tic"] = tic
     table = pd.DataFrame(rows, columns=list(REPORT_COLUMNS))
-    table = table.astype({"kic": "Int64", "files": "int64", "downloaded": "int64", "status": str, "reason": str})
+    table = table.astype({"kic": "Int64", "files": "int64", "downloaded": "int64", "status": str, "reason": str,
+                          "tic": "Int64"})
     failed = table["status"] == "failed"
     sink(f"download: {int((~failed).sum())} of {len(table)} stars in the cache {cache_dir}, {int(failed.sum())} failed")
     return table
@@ -1199,8 +1249,8 @@ def _list_target(client: _Client, kic: int, url: str, note, result) -> list[str]
     return names
 
 
-def _fetch_verified(client: _Client, url: str, directory: Path, note, name: str):
-    """Download one file into the cache and check it; fetch once more if corrupt.
+def _fetch_verified(client: _Client, url: str, directory: Path, note, name: str, check=None):
+    """Download one file into the cache and check it (``check``, default :func:`check_kepler_fits`); fetch once more if corrupt.
 
     Returns
     -------
@@ -1222,7 +1272,7 @@ def _fetch_verified(client: _Client, url: str, directory: Path, note, name: str)
         except ValueError as exc:
             return None, f"{exc} for {file_url}"
         try:
-            check_kepler_fits(tmp, name)
+            (check or check_kepler_fits)(tmp, name)
         except ValueError as exc:
             _remove(tmp)
             reasons.append(str(exc))
@@ -1261,3 +1311,402 @@ def _transfer(client: _Client, file_url: str, directory: Path, name: str):
     except BaseException:
         _remove(tmp)
         raise
+
+
+# ---------------------------------------------------------------------------
+# TESS
+# ---------------------------------------------------------------------------
+
+#: Root of the archive's TESS mission tree (SPOC products under ``tid/``).
+DEFAULT_TESS_BASE_URL = "https://archive.stsci.edu/missions/tess"
+#: Root of the archive's high-level science products (``tess-spoc/``, ``qlp/``).
+DEFAULT_HLSP_BASE_URL = "https://archive.stsci.edu/hlsps"
+#: TESS light-curve products, in the order they are preferred for a sector: SPOC target
+#: light curves (2 min, 20 s), then the FFI light curves of TESS-SPOC and QLP.
+TESS_PRODUCTS = ("spoc", "tess-spoc", "qlp")
+#: Default last sector searched when no sectors are given.
+DEFAULT_TESS_MAX_SECTOR = int(_MAST["tess_max_sector"])
+
+#: Columns a usable TESS light-curve table must have, per layout.
+TESS_REQUIRED_COLUMNS = {
+    "spoc": ("TIME", "PDCSAP_FLUX", "QUALITY"),
+    "qlp": ("TIME", "SAP_FLUX", "QUALITY"),
+}
+
+#: The ``mast`` settings only the TESS downloader takes.
+TESS_SETTINGS = ("tess_base_url", "hlsp_base_url", "tess_products", "tess_sectors", "tess_max_sector", "tess_fast")
+#: The ``mast`` settings only the Kepler downloader takes.
+KEPLER_ONLY_SETTINGS = ("base_url",)
+
+_TESS_NAMES = {
+    "spoc": re.compile(r"^tess(\d{13})-s(\d{4})-(\d{16})-(\d{4})-[a-z]_(lc|fast-lc)\.fits\Z", re.ASCII),
+    "tess-spoc": re.compile(r"^hlsp_tess-spoc_tess_phot_(\d{16})-s(\d{4})_tess_v\d+_lc\.fits\Z", re.ASCII),
+    "qlp": re.compile(r"^hlsp_qlp_tess_ffi_s(\d{4})-(\d{16})_tess_v\d+_llc\.fits\Z", re.ASCII),
+}
+_ANY_TESS_NAME = re.compile("|".join(f"(?:{p.pattern})" for p in _TESS_NAMES.values()), re.ASCII)
+
+
+def split_settings(settings: dict) -> tuple[dict, dict]:
+    """The ``mast`` settings as (Kepler downloader's keywords, TESS downloader's keywords)."""
+    kepler = {k: v for k, v in settings.items() if k not in TESS_SETTINGS}
+    tess = {k: v for k, v in settings.items() if k not in KEPLER_ONLY_SETTINGS}
+    renames = {"tess_products": "products", "tess_sectors": "sectors", "tess_max_sector": "max_sector",
+               "tess_fast": "fast"}
+    return kepler, {renames.get(k, k): v for k, v in tess.items()}
+
+
+def normalize_tic(tic) -> int:
+    """A TESS Input Catalog id as a positive int (``261136679``, ``"TIC 261136679"``, ``"261136679.0"``)."""
+    if isinstance(tic, str):
+        text = re.sub(r"^\s*tic[\s_-]*", "", tic.strip(), flags=re.IGNORECASE)
+        match = _WHOLE.match(text)
+        if not match:
+            raise DownloadError(f"not a TIC id: {tic!r}")
+        value = int(match.group(1))
+    else:
+        try:
+            as_float = float(tic)
+        except (TypeError, ValueError):
+            raise DownloadError(f"not a TIC id: {tic!r}") from None
+        if as_float != as_float or as_float != int(as_float):
+            raise DownloadError(f"not a TIC id: {tic!r}")
+        value = int(as_float)
+    if not 0 < value < 10**16:
+        raise DownloadError(f"TIC id out of range: {tic!r}")
+    return value
+
+
+def tess_sector_url(tic, sector: int, product: str = "spoc", base_url: str = DEFAULT_TESS_BASE_URL,
+                    hlsp_base_url: str = DEFAULT_HLSP_BASE_URL) -> str:
+    """The archive folder of one star's light curves of one sector and product (ends with ``/``).
+
+    SPOC: ``{base}/tid/s{sector:04d}/{t[0:4]}/{t[4:8]}/{t[8:12]}/{t[12:16]}/``; TESS-SPOC:
+    ``{hlsp}/tess-spoc/s{sector:04d}/target/{...}/``; QLP: ``{hlsp}/qlp/s{sector:04d}/{...}/``,
+    ``t`` being the TIC id zero-padded to 16 digits.
+    """
+    t = f"{normalize_tic(tic):016d}"
+    parts = f"{t[0:4]}/{t[4:8]}/{t[8:12]}/{t[12:16]}/"
+    sector = int(sector)
+    if product == "spoc":
+        return f"{base_url.rstrip('/')}/tid/s{sector:04d}/{parts}"
+    if product == "tess-spoc":
+        return f"{hlsp_base_url.rstrip('/')}/tess-spoc/s{sector:04d}/target/{parts}"
+    if product == "qlp":
+        return f"{hlsp_base_url.rstrip('/')}/qlp/s{sector:04d}/{parts}"
+    raise ValueError(f"unknown TESS product {product!r} (use one of {TESS_PRODUCTS})")
+
+
+def parse_tess_listing(html: str, tic, product: str, sector: int | None = None, fast: bool = False) -> list[str]:
+    """The star's light-curve files linked from one archive folder of ``product``.
+
+    SPOC folders also hold target pixel files and validation reports (skipped) and, for
+    some stars, 20-s light curves (``*_fast-lc.fits``, kept only with ``fast``).
+    """
+    want = f"{normalize_tic(tic):016d}"
+    names = set()
+    for name in _linked_names(html):
+        match = _TESS_NAMES[product].match(name)
+        if not match:
+            continue
+        groups = match.groups()
+        tic_field, sector_field = {"spoc": (2, 1), "tess-spoc": (0, 1), "qlp": (1, 0)}[product]
+        if groups[tic_field] != want or (sector is not None and int(groups[sector_field]) != int(sector)):
+            continue
+        if product == "spoc" and groups[4] == "fast-lc" and not fast:
+            continue
+        names.add(name)
+    return sorted(names)
+
+
+def check_tess_fits(path, name: str | None = None) -> str:
+    """:func:`check_kepler_fits` for TESS files: intact FITS with a SPOC (PDCSAP_FLUX) or QLP (SAP_FLUX) table."""
+    return check_kepler_fits(path, name, TESS_REQUIRED_COLUMNS)
+
+
+def _sector_list(sectors, max_sector: int) -> list[int]:
+    if sectors is None or (isinstance(sectors, str) and not sectors.strip()):
+        return list(range(1, int(max_sector) + 1))
+    if isinstance(sectors, (int, float)):
+        return [int(sectors)]
+    if isinstance(sectors, str):
+        out = []
+        for part in sectors.replace(",", ";").replace(" ", ";").split(";"):
+            part = part.strip()
+            if part and "-" in part[1:]:
+                lo, hi = part.split("-", 1)
+                out.extend(range(int(lo), int(hi) + 1))
+            elif part:
+                out.append(int(float(part)))
+        sectors = out
+    out = sorted({int(s) for s in sectors})
+    if not out or out[0] < 1:
+        raise ValueError(f"TESS sectors must be >= 1, got {sectors!r}")
+    return out
+
+
+def download_tess_lightcurves(
+    tic,
+    cache_dir,
+    tess_base_url: str = DEFAULT_TESS_BASE_URL,
+    hlsp_base_url: str = DEFAULT_HLSP_BASE_URL,
+    products=TESS_PRODUCTS,
+    sectors=None,
+    max_sector: int = DEFAULT_TESS_MAX_SECTOR,
+    fast: bool = False,
+    timeout=DEFAULT_TIMEOUT,
+    retries: int = DEFAULT_RETRIES,
+    backoff: float = DEFAULT_BACKOFF,
+    max_workers: int = DEFAULT_MAX_WORKERS,
+    log=None,
+    refresh: bool = False,
+    allow_partial: bool = False,
+    deadline: float = DEFAULT_DEADLINE,
+    max_file_mb: float = DEFAULT_MAX_FILE_MB,
+    max_backoff: float = DEFAULT_MAX_BACKOFF,
+    stale_part_age: float = DEFAULT_STALE_PART_AGE,
+    offline: bool = False,
+) -> DownloadResult:
+    """Fetch one TESS star's light curves, one product per sector, into the cache.
+
+    For every sector asked for, the star's folder of each product
+    (:func:`tess_sector_url`) is listed in the order of ``products`` until one
+    has a light curve of the star (HTTP 404 or no file: not observed in that
+    product); its files are fetched.  The readers keep one file per sector
+    anyway (the shortest cadence), so a sector's later products are not
+    fetched.  The cache, transfers, retries, size caps, checksums and offline
+    mode are those of :func:`download_kepler_lightcurves`; files go to
+    ``{cache_dir}/tic{tic:016d}/`` with a ``manifest.json`` that records the
+    sectors and products searched (a later call that asks for more lists again).
+
+    Parameters
+    ----------
+    tic : int or str
+        TESS Input Catalog id.
+    cache_dir : str or pathlib.Path
+        Cache root (shared with the Kepler downloader).
+    tess_base_url, hlsp_base_url : str, optional
+        Roots of the archive's TESS mission tree and high-level products.
+    products : sequence of {'spoc', 'tess-spoc', 'qlp'}, optional
+        Products looked for, in order of preference.
+    sectors : iterable of int or str, optional
+        Sectors to look in (``"14-26"``, ``[40, 41]``); default 1 to ``max_sector``
+        (one listing per sector and product: give the sectors where known).
+    max_sector : int, optional
+        Last sector searched when ``sectors`` is not given.
+    fast : bool, optional
+        Also fetch the SPOC 20-s light curves (``*_fast-lc.fits``, ~6 times the size).
+    timeout, retries, backoff, max_workers, log, refresh, allow_partial, deadline, max_file_mb, \
+max_backoff, stale_part_age, offline
+        As :func:`download_kepler_lightcurves`.
+
+    Returns
+    -------
+    DownloadResult
+        ``tic`` set, ``kic`` None; ``sectors``: sector -> product of the files.
+
+    Raises
+    ------
+    DownloadError
+        No light curve of the star in any sector searched; a listing that kept
+        failing (other than 404); files that could not be fetched; offline and
+        not in the cache.
+    """
+    tic_int = normalize_tic(tic)
+    label = f"TIC {tic_int}"
+    wanted_products = [str(p) for p in products]
+    bad = [p for p in wanted_products if p not in TESS_PRODUCTS]
+    if bad or not wanted_products:
+        raise ValueError(f"tess_products must be a non-empty list of {TESS_PRODUCTS}, got {list(products)!r}")
+    wanted_sectors = _sector_list(sectors, max_sector)
+    directory = Path(cache_dir) / f"tic{tic_int:016d}"
+    result = DownloadResult(kic=None, url=tess_sector_url(tic_int, wanted_sectors[0], wanted_products[0],
+                                                          tess_base_url, hlsp_base_url), tic=tic_int)
+    sink = _make_sink(log)
+
+    def note(message: str) -> None:
+        message = f"{label}: {message}"
+        result.messages.append(message)
+        sink(message)
+
+    max_workers = int(max_workers)
+    if max_workers < 1:
+        raise ValueError("max_workers must be >= 1")
+    manifest = None if refresh else _read_manifest(directory, _ANY_TESS_NAME)
+    covered = bool(manifest and manifest.get("complete")
+                   and set(wanted_sectors) <= set(manifest.get("sectors_searched", []))
+                   and wanted_products == manifest.get("products") and bool(fast) == bool(manifest.get("fast")))
+    if offline:
+        if refresh:
+            raise ValueError("refresh lists the archive again, which offline mode cannot do")
+        return _tess_from_cache(directory, manifest, covered, result, note, allow_partial, wanted_sectors)
+
+    client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
+                     max_backoff=max_backoff)
+    if float(stale_part_age) < 0:
+        raise ValueError("stale_part_age must be >= 0")
+    removed = clean_stale_parts(directory, float(stale_part_age))
+    if removed:
+        note(f"removed {len(removed)} stale temporary file(s) of killed downloads: {', '.join(removed)}")
+
+    if covered:
+        urls = {n: u for n, u in manifest["urls"].items() if int(manifest["file_sectors"][n]) in wanted_sectors}
+        found = {int(s): p for s, p in manifest["sectors"].items() if int(s) in wanted_sectors}
+        file_sector = {n: int(manifest["file_sectors"][n]) for n in urls}
+        known = manifest["files"]
+        note(f"using cached list of {len(urls)} light-curve files in {len(found)} sectors "
+             f"({directory / MANIFEST_NAME})")
+    else:
+        urls, found, file_sector = _list_tess(client, tic_int, wanted_sectors, wanted_products, tess_base_url,
+                                              hlsp_base_url, fast, max_workers, note, result)
+        known = manifest["files"] if manifest else {}
+    names = sorted(urls)
+
+    directory.mkdir(parents=True, exist_ok=True)
+    to_fetch = []
+    for name in names:
+        path = directory / name
+        if not path.is_file():
+            to_fetch.append(name)
+            continue
+        digest = _sha256(path)
+        reason = None
+        if known.get(name) != digest:
+            try:
+                check_tess_fits(path)
+            except ValueError as exc:
+                reason = str(exc)
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            note(f"cached file is unusable, fetching again: {reason}")
+            _remove(path)
+            to_fetch.append(name)
+
+    if to_fetch:
+        def fetch(name):
+            return _fetch_verified(client, urls[name], directory, note, name, check_tess_fits)
+
+        with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
+            for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
+                if reason is None:
+                    result.sha256[name] = digest
+                    result.n_downloaded += 1
+                else:
+                    result.failed[name] = reason
+                    result.n_failed += 1
+                    note(f"FAILED {name}: {reason}")
+
+    result.paths = [directory / n for n in names if n in result.sha256]
+    result.sectors = {s: found[s] for s in sorted(found)}
+    complete = not result.failed
+    searched = sorted(set(wanted_sectors) | (set(manifest.get("sectors_searched", [])) if covered else set()))
+    manifest_out = {
+        "tic": tic_int,
+        "complete": complete,
+        "products": wanted_products,
+        "fast": bool(fast),
+        "sectors_searched": searched,
+        "sectors": {str(s): p for s, p in sorted(found.items())},
+        "files": {n: result.sha256[n] for n in names if n in result.sha256},
+        "urls": {n: urls[n] for n in names if n in result.sha256},
+        "file_sectors": {n: file_sector[n] for n in names if n in result.sha256},
+        "written_by": f"phasemod {__version__}",
+    }
+    _atomic_write_bytes(directory / MANIFEST_NAME, json.dumps(manifest_out, indent=1).encode())
+    note(f"{len(result.paths)} of {len(names)} light-curve files ready in {len(found)} sectors "
+         f"({result.n_downloaded} downloaded, {result.n_cached} cached, {result.n_failed} failed)")
+    if result.failed and (not allow_partial or not result.paths):
+        first = next(iter(result.failed.items()))
+        raise DownloadError(f"{label}: {result.n_failed} of {len(names)} light-curve files could not be fetched; "
+                            f"first: {first[0]}: {first[1]}", result)
+    return result
+
+
+def _list_tess(client, tic, sectors, products, base_url, hlsp_base_url, fast, max_workers, note, result):
+    """List the star's folders sector by sector: {name: folder url}, {sector: product}, {name: sector}."""
+
+    def fetch_index(url) -> str:
+        blocks = []
+        _, headers = client.get(url, blocks.append)
+        charset = headers.get_content_charset() or "utf-8"
+        try:
+            codecs.lookup(charset)
+        except LookupError:
+            charset = "utf-8"
+        return b"".join(blocks).decode(charset, errors="replace")
+
+    def one_sector(sector):
+        for product in products:
+            url = tess_sector_url(tic, sector, product, base_url, hlsp_base_url)
+            try:
+                html = client.with_retries(f"listing {url}", functools.partial(fetch_index, url))
+            except urllib.error.HTTPError as exc:
+                if exc.code == 404:
+                    continue
+                return sector, None, [], f"cannot list {url}: HTTP {exc.code} {exc.reason}"
+            except (_Transient, _Permanent, ValueError) as exc:
+                return sector, None, [], f"cannot list {url}: {exc}"
+            names = parse_tess_listing(html, tic, product, sector, fast)
+            if names:
+                return sector, product, [(n, url) for n in names], None
+        return sector, None, [], None
+
+    urls, found, file_sector, errors = {}, {}, {}, []
+    with ThreadPoolExecutor(max_workers=min(max_workers, len(sectors))) as pool:
+        for sector, product, files, error in pool.map(one_sector, sectors):
+            if error:
+                errors.append(error)
+            if product:
+                found[sector] = product
+                for name, url in files:
+                    urls[name] = url
+                    file_sector[name] = sector
+    if errors:
+        raise DownloadError(f"TIC {tic}: {len(errors)} archive folder(s) could not be listed; first: {errors[0]}",
+                            result)
+    if not found:
+        raise DownloadError(f"no TESS light curves for TIC {tic} in sectors {sectors[0]}-{sectors[-1]} "
+                            f"({', '.join(products)}; HTTP 404 or no light-curve file)", result)
+    note(f"light curves in {len(found)} of {len(sectors)} sectors searched: "
+         + ", ".join(f"s{s}: {p}" for s, p in sorted(found.items())))
+    return urls, found, file_sector
+
+
+def _tess_from_cache(directory, manifest, covered, result, note, allow_partial, sectors):
+    """The offline path of :func:`download_tess_lightcurves`: the star's verified cache, read only."""
+    label = f"TIC {result.tic}"
+    advice = "run `snakemake download` on a node with internet first (mast.offline is set)"
+    if manifest is None or not manifest["files"]:
+        raise DownloadError(f"{label}: not in the cache {directory} (no {MANIFEST_NAME}): {advice}", result)
+    if not covered and not (allow_partial and manifest.get("files")):
+        raise DownloadError(f"{label}: not in the cache {directory}: its last download was incomplete or searched "
+                            f"other sectors or products ({MANIFEST_NAME} says so): {advice}", result)
+    names = sorted(n for n in manifest["files"] if int(manifest["file_sectors"][n]) in sectors)
+    for name in names:
+        path = directory / name
+        reason = None
+        if not path.is_file():
+            reason = "missing from the cache"
+        else:
+            digest = _sha256(path)
+            if manifest["files"][name] != digest:
+                try:
+                    check_tess_fits(path)
+                except ValueError as exc:
+                    reason = f"damaged in the cache: {exc}"
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            result.failed[name] = reason
+            result.n_failed += 1
+            note(f"FAILED {name}: {reason}")
+    result.paths = [directory / n for n in names if n in result.sha256]
+    result.sectors = {int(s): p for s, p in manifest["sectors"].items() if int(s) in sectors}
+    note(f"offline: {len(result.paths)} of {len(names)} light-curve files read from the cache ({directory})")
+    if (result.failed and (not allow_partial or not result.paths)) or not names:
+        first = next(iter(result.failed.items()), ("-", "no files of these sectors"))
+        raise DownloadError(f"{label}: not in the cache {directory}: {result.n_failed} of {len(names)} files are "
+                            f"missing or damaged (first: {first[0]}: {first[1]}): {advice}", result)
+    return result

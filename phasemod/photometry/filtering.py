@@ -31,6 +31,7 @@ from scipy import signal
 
 from phasemod.config import defaults
 from phasemod.constants import KEPLER_LC_CADENCE
+from phasemod.photometry.cadence import fastest_cadence, piece_bounds, piece_cadences
 from phasemod.photometry import spectrum
 from phasemod.photometry.frequencies import linear_fit
 
@@ -125,7 +126,7 @@ def _normalised_lowpass(values, index, kernel, n_edge=5):
     return num[index + pad] / den[index + pad]
 
 
-def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect=None, cadence=KEPLER_LC_CADENCE, max_gap=0.5):
+def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect=None, cadence=None, max_gap=0.5):
     """Remove variability below ``cutoff`` from a light curve.
 
     Parameters
@@ -143,7 +144,10 @@ def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect
         A model of the strong pulsations on the same time stamps [mmag]; the
         low-pass is estimated from ``flux - protect`` so it cannot ring at gaps.
     cadence : float, optional
-        Sampling interval [d].
+        Sampling interval [d]; by default each piece's own
+        (:func:`phasemod.photometry.cadence.piece_cadences`: Kepler long cadence,
+        or a TESS sector's 20 s to 30 min), so a mixed-cadence light curve is
+        filtered piece by piece on its own grid.
     max_gap : float, optional
         Gaps longer than this [d] split the light curve into pieces filtered
         separately, so that nothing leaks across quarter boundaries.
@@ -160,12 +164,15 @@ def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect
     if time.size < 3:
         raise ValueError("need at least 3 points to filter")
     residual = flux if protect is None else flux - np.asarray(protect, dtype=float)
-    kernel = lowpass_kernel(cutoff, width, cadence)
+    pieces = piece_bounds(time, max_gap)
+    steps = [cadence] * len(pieces) if cadence is not None else piece_cadences(time, max_gap)
+    kernels = {}
     out = np.empty_like(flux)
-    edges = np.flatnonzero(np.diff(time) > max_gap) + 1
-    for piece in np.split(np.arange(time.size), edges):
-        index = cadence_index(time[piece], cadence)
-        out[piece] = flux[piece] - _normalised_lowpass(residual[piece], index, kernel)
+    for piece, step in zip(pieces, steps):
+        if step not in kernels:
+            kernels[step] = lowpass_kernel(cutoff, width, step)
+        index = cadence_index(time[piece], step)
+        out[piece] = flux[piece] - _normalised_lowpass(residual[piece], index, kernels[step])
     return out
 
 
@@ -216,7 +223,12 @@ def strongest_peaks(time, flux, n_peaks, fmin, fmax, min_separation):
     return np.array(picks)
 
 
-def highpass_lightcurve(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], n_protect=FILTER["n_protect"], cadence=KEPLER_LC_CADENCE, max_gap=0.5):
+#: Highest frequency [c/d] searched for the protection model's peaks when the Nyquist frequency is
+#: higher (TESS 2-min and 20-s data): delta Scuti modes lie below it.
+PROTECT_FMAX = 100.0
+
+
+def highpass_lightcurve(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], n_protect=FILTER["n_protect"], cadence=None, max_gap=0.5):
     """High-pass filter with an automatic protection model of the strong modes.
 
     A first pass (:func:`highpass`) gives a light curve whose spectrum shows the
@@ -230,7 +242,9 @@ def highpass_lightcurve(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width
     time, flux : array_like
         Times [d] and flux [mmag].
     cutoff, width, cadence, max_gap
-        As in :func:`highpass`.
+        As in :func:`highpass` (by default each piece's own cadence; the
+        peaks are searched up to the Nyquist frequency of the fastest piece,
+        at most :data:`PROTECT_FMAX`).
     n_protect : int, optional
         Number of modes in the protection model (0 = a single pass).
 
@@ -245,7 +259,8 @@ def highpass_lightcurve(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width
     if n_protect <= 0:
         return first
     span = time[-1] - time[0]
-    picks = strongest_peaks(time, first, n_protect, cutoff + width / 2, 0.5 / cadence, 3.0 / span)
+    nyquist = 0.5 / (cadence if cadence is not None else fastest_cadence(time, max_gap))
+    picks = strongest_peaks(time, first, n_protect, cutoff + width / 2, min(nyquist, max(PROTECT_FMAX, 0.5 / KEPLER_LC_CADENCE)), 3.0 / span)
     if picks.size == 0:
         return first
     protect = sinusoid_model(time, picks)(flux)

@@ -34,6 +34,7 @@ from scipy import linalg
 
 from phasemod.config import defaults
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
+from phasemod.photometry.cadence import fastest_cadence
 from phasemod.orbit import mass_function
 from phasemod.photometry import spectrum
 
@@ -292,7 +293,7 @@ def extract_frequencies(
     min_snr=FREQUENCIES["min_snr"],
     noise_width=FREQUENCIES["noise_width"],
     oversample=5,
-    cadence=KEPLER_LC_CADENCE,
+    cadence=None,
     alias_ratio=0.9,
     resolution_factor=1.5,
     segment_length=TIMEDELAYS["segment_length"],
@@ -322,6 +323,11 @@ def extract_frequencies(
         interpolated, and the final non-linear fit refines them fully.
     cadence : float, optional
         Sampling interval [d]; sets the Nyquist frequency for the alias check.
+        By default the fastest cadence of the data
+        (:func:`phasemod.photometry.cadence.fastest_cadence`: Kepler long cadence,
+        or TESS's 20 s to 30 min); where its Nyquist frequency lies above
+        ``fmax`` (TESS 2-min and 20-s data) no reflection of the band can be a
+        mode and the spectrum is searched up to ``fmax`` only.
     alias_ratio : float, optional
         Runner-up / highest amplitude ratio above which an alias choice is
         flagged as ambiguous.
@@ -353,9 +359,12 @@ def extract_frequencies(
     t_ref = 0.5 * (time[0] + time[-1])
     span = time[-1] - time[0]
     resolution = 1.0 / span
+    inferred = cadence is None
+    cadence = fastest_cadence(time) if inferred else cadence
     nu_s = 1.0 / cadence
-    # The spectrum must reach every Nyquist reflection of the search band.
-    f_hi = max(fmax, nu_s - fmin) + 1.0
+    # The spectrum must reach every Nyquist reflection of the search band (none lies in it
+    # when the Nyquist frequency is above the band: TESS 2-min data).
+    f_hi = fmax + 1.0 if inferred and 0.5 * nu_s > fmax + 1.0 else max(fmax, nu_s - fmin) + 1.0
     resid = flux - flux.mean()
     freqs, flags, ratios = [], [], []
     amps = phases = np.array([])

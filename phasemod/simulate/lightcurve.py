@@ -832,7 +832,7 @@ def rv_epochs(times, porb, asini, e, varpi, tp, rv_err=1.0, gamma=0.0, rng=None)
 # --------------------------------------------------------------------------
 # One star, end to end
 # --------------------------------------------------------------------------
-def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare"):
+def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare", timestamps=None):
     """Simulate the Kepler light curve (and optional RVs) of one star.
 
     Parameters
@@ -843,6 +843,10 @@ def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare"):
         Simulation seed (the survey's config seed).
     target : str, optional
         Target id; with ``seed`` it fixes every random draw.
+    timestamps : (array_like, array_like), optional
+        (time [BJD - 2400000], quarter) to sample instead of the Kepler
+        schedule of ``spec.quarters`` (e.g. TESS sectors:
+        :func:`phasemod.simulate.tess.simulate_tess_star`).
 
     Returns
     -------
@@ -876,8 +880,11 @@ def simulate_star(spec: StarSpec | dict, seed: int = 0, target: str = "hare"):
     def rng(purpose):
         return target_rng(seed, target, "simulate/" + purpose)
 
-    time, quarter = kepler_timestamps(spec.quarters, gaps=spec.gaps,
-                                      barycentric_amplitude=spec.barycentric_amplitude)
+    if timestamps is None:
+        time, quarter = kepler_timestamps(spec.quarters, gaps=spec.gaps,
+                                          barycentric_amplitude=spec.barycentric_amplitude)
+    else:
+        time, quarter = np.asarray(timestamps[0], dtype=float), np.asarray(timestamps[1])
     tp = spec.tp
 
     modes1, modes2 = star_modes(spec, seed, target)

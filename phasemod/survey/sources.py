@@ -2,6 +2,13 @@
 
 ``simulate`` rows are drawn by the simulator (the hare), ``file`` rows read
 from disk, ``mast`` rows downloaded from the archive (cached) and read.
+
+A ``mast`` row names its star by ``kic`` (Kepler), ``tic`` (TESS; the
+``sectors`` column, e.g. ``14-26``, says where to look) or both (Kepler +
+TESS: one light curve of both missions).  A ``simulate`` row with a
+``sectors`` column is a TESS hare (``tess_cadence``: seconds or ``ffi``;
+``mission``: ``tess`` or ``kepler+tess``; ``tmag``: its noise from the TESS
+magnitude).
 """
 
 from __future__ import annotations
@@ -10,8 +17,9 @@ import numpy as np
 import pandas as pd
 
 from phasemod.io import read_lightcurve
-from phasemod.io.mast import download_kepler_lightcurves
+from phasemod.io.mast import download_kepler_lightcurves, download_tess_lightcurves, split_settings
 from phasemod.simulate.lightcurve import simulate_star
+from phasemod.simulate.tess import simulate_tess_star
 from phasemod.survey.targets import BOOLEAN_COLUMNS, NUMERIC_COLUMNS, TEXT_COLUMNS, check_target_id
 
 __all__ = ["SOURCES", "RV_COLUMNS", "load_target", "simulator_spec"]
@@ -86,7 +94,17 @@ def load_target(row: dict, config: dict):
     source = str(row.get("source", "")).strip()
     if source == "simulate":
         spec = simulator_spec(row, config["simulate"]["defaults"])
-        lc, truth = simulate_star(spec, seed=int(config["seed"]), target=check_target_id(row["target"]))
+        target = check_target_id(row["target"])
+        if not _empty(row.get("sectors")):
+            mission = str(row.get("mission") or "tess").strip().lower()
+            if mission not in ("tess", "kepler+tess"):
+                raise ValueError(f"simulate row: `mission` must be tess or kepler+tess, got {mission!r}")
+            tmag = None if _empty(row.get("tmag")) else float(row["tmag"])
+            cadence = None if _empty(row.get("tess_cadence")) else row["tess_cadence"]
+            lc, truth = simulate_tess_star(spec, str(row["sectors"]), cadence, with_kepler=mission == "kepler+tess",
+                                           tmag=tmag, seed=int(config["seed"]), target=target)
+        else:
+            lc, truth = simulate_star(spec, seed=int(config["seed"]), target=target)
         rvs = [truth[f"rv{k}"].assign(component=k) for k in (1, 2) if truth.get(f"rv{k}") is not None]
         return lc, pd.concat(rvs, ignore_index=True)[RV_COLUMNS] if rvs else _no_rvs()
     # Per-target overrides of the text format detection (README "Targets table").
@@ -96,8 +114,15 @@ def load_target(row: dict, config: dict):
     if source == "mast":
         mast = dict(config["mast"])
         cache_dir = mast.pop("cache_dir")
-        got = download_kepler_lightcurves(_kic(row.get("kic")), cache_dir, **mast)
-        return read_lightcurve(list(got.paths), **config["ingest"]), _no_rvs()
+        kepler_settings, tess_settings = split_settings(mast)
+        paths = []
+        if _empty(row.get("tic")) or not _empty(row.get("kic")):
+            paths += download_kepler_lightcurves(_kic(row.get("kic")), cache_dir, **kepler_settings).paths
+        if not _empty(row.get("tic")):
+            if not _empty(row.get("sectors")):
+                tess_settings["sectors"] = str(row["sectors"])
+            paths += download_tess_lightcurves(str(row["tic"]), cache_dir, **tess_settings).paths
+        return read_lightcurve(list(paths), **config["ingest"]), _no_rvs()
     raise ValueError(f"unknown source {source!r} (expected {', '.join(SOURCES)})")
 
 

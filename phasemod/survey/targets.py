@@ -61,7 +61,8 @@ __all__ = [
 TARGET_ID_PATTERN = re.compile(r"\A(?!.*\.\.)[A-Za-z0-9_+][A-Za-z0-9_.+-]{0,99}\Z")
 
 #: Columns that are always text (paths, ids, names), never numbers or NaN.
-TEXT_COLUMNS = ("target", "source", "path", "kic", "rv_path", "rv2_path", "time_format", "flux_type")
+TEXT_COLUMNS = ("target", "source", "path", "kic", "rv_path", "rv2_path", "time_format", "flux_type",
+                "tic", "sectors", "tess_cadence", "mission", "tmag")
 
 
 def _spec_columns(kinds):
