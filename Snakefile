@@ -15,6 +15,7 @@ include: "rules/timedelays.smk"
 include: "rules/detect.smk"
 include: "rules/fit.smk"
 include: "rules/catalogue.smk"
+include: "rules/population.smk"
 include: "rules/recovery.smk"
 include: "rules/validation.smk"
 include: "rules/download.smk"
@@ -30,5 +31,7 @@ rule all:
         f"{RESULTS}/catalogue/detection_limits.parquet",
         f"{RESULTS}/catalogue/completeness.parquet",
         f"{RESULTS}/figures/survey_limits.png",
+        # completeness-corrected binary fractions, e-P diagram, f(M) and q (rules/population.smk)
+        f"{RESULTS}/population/summary.parquet",
         # hare and hounds: simulated targets are scored against their truth
         [f"{RESULTS}/validation/recovery.txt"] if HAS_SIMULATED else [],

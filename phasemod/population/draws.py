@@ -110,7 +110,7 @@ def candidate_draws(row: dict, n: int, rng, chain_path=None) -> tuple[dict, str]
     return out, "quantiles"
 
 
-def companion_masses(porb, asini, q, m1, rng, prior="log_uniform", n_incl=64):
+def companion_masses(porb, asini, q, m1, rng, prior="log_uniform", n_incl=64, support=None):
     """One m2 [Msun] per draw: q m1 where q is measured, else from f(M) at an isotropic inclination.
 
     Parameters
@@ -124,6 +124,9 @@ def companion_masses(porb, asini, q, m1, rng, prior="log_uniform", n_incl=64):
         Prior of m2 (:func:`phasemod.population.geometry.inclination_weights`).
     n_incl : int
         Inclinations tried per draw.
+    support : tuple of float, optional
+        ``(lo, hi)`` [Msun]: the prior's range; inclinations giving an m2
+        outside it get no weight (unless every one of a draw's does).
 
     Returns
     -------
@@ -137,6 +140,9 @@ def companion_masses(porb, asini, q, m1, rng, prior="log_uniform", n_incl=64):
     cos_i = rng.uniform(0.0, 1.0, (n, n_incl))
     m2_try = m2_of_mass_function(fm[:, None], m1, cos_i)
     w = inclination_weights(m2_try, m1, prior)
+    if support is not None:
+        inside = (m2_try >= support[0]) & (m2_try <= support[1])
+        w = np.where(inside.any(axis=1, keepdims=True), np.where(inside, w, 0.0), w)
     w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
     u = rng.uniform(0.0, 1.0, n)
     pick = np.minimum((np.cumsum(w, axis=1) < u[:, None]).sum(axis=1), n_incl - 1)
@@ -150,7 +156,7 @@ def companion_masses(porb, asini, q, m1, rng, prior="log_uniform", n_incl=64):
 
 
 def draw_catalogue(candidates: pd.DataFrame, m1: dict, n: int, seed: int = 0, chains=None,
-                   prior="log_uniform", default_m1: float = 1.8) -> tuple[pd.DataFrame, dict]:
+                   prior="log_uniform", default_m1: float = 1.8, support=None) -> tuple[pd.DataFrame, dict]:
     """Draws of every candidate: a long table of ``n`` rows per candidate.
 
     Parameters
@@ -168,6 +174,8 @@ def draw_catalogue(candidates: pd.DataFrame, m1: dict, n: int, seed: int = 0, ch
         ``{target: chain file}`` (:func:`chain_files`).
     prior : {"log_uniform", "uniform"}
     default_m1 : float
+    support : tuple of float, optional
+        The m2 prior's range [Msun] (:func:`companion_masses`).
 
     Returns
     -------
@@ -187,7 +195,7 @@ def draw_catalogue(candidates: pd.DataFrame, m1: dict, n: int, seed: int = 0, ch
         if mass is None or not np.isfinite(mass) or mass <= 0:
             mass = default_m1
         d, sources[target] = candidate_draws(row, n, rng, (chains or {}).get(target))
-        m2, sin_i = companion_masses(d["porb"], d["asini"], d["q"], mass, rng, prior)
+        m2, sin_i = companion_masses(d["porb"], d["asini"], d["q"], mass, rng, prior, support=support)
         frames.append(pd.DataFrame({"target": target, "draw": np.arange(n), **d,
                                     "mass_function": orbit.mass_function(d["porb"], d["asini"]),
                                     "m1": float(mass), "m2": m2, "sin_i": sin_i}))

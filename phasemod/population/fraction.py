@@ -26,8 +26,8 @@ import numpy as np
 
 __all__ = ["FRACTION_GRID", "fraction_posterior", "summarise_posterior"]
 
-#: Grid of the binary fraction on which the posterior is evaluated (midpoints of 4000 cells of [0, 1]).
-FRACTION_GRID = (np.arange(4000) + 0.5) / 4000
+#: Grid of the binary fraction on which the posterior is evaluated (midpoints of 2000 cells of [0, 1]).
+FRACTION_GRID = (np.arange(2000) + 0.5) / 2000
 
 
 def fraction_posterior(completeness, detected, grid=FRACTION_GRID) -> np.ndarray:

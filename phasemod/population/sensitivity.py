@@ -23,7 +23,8 @@ import pandas as pd
 
 from phasemod.population.geometry import asini_of_masses, cosi_nodes
 
-__all__ = ["GridCompleteness", "LimitCompleteness", "completeness_functions", "cell_nodes", "mean_completeness"]
+__all__ = ["GridCompleteness", "LimitCompleteness", "completeness_functions", "cell_nodes", "cell_points",
+           "mean_completeness"]
 
 
 class GridCompleteness:
@@ -40,16 +41,18 @@ class GridCompleteness:
     source = "injections"
 
     def __init__(self, rows: pd.DataFrame):
-        rows = rows.sort_values(["porb", "asini"])
-        self.log_p = np.log(np.unique(rows["porb"].to_numpy(float)))
+        porb, asini = rows["porb"].to_numpy(float), rows["asini"].to_numpy(float)
+        order = np.lexsort((asini, porb))
+        porb, asini, frac = porb[order], asini[order], rows["fraction"].to_numpy(float)[order]
+        self.log_p = np.log(np.unique(porb))
         n_p = self.log_p.size
         n_a = len(rows) // n_p
         if n_a * n_p != len(rows) or n_a < 1:
             raise ValueError("completeness grid: every period needs the same number of a1 sin i / c cells")
         # each period may have its own a1 sin i / c cells (they are the same in practice)
-        self.log_a = np.log(rows["asini"].to_numpy(float)).reshape(n_p, n_a)
-        self.values = np.clip(rows["fraction"].to_numpy(float).reshape(n_p, n_a), 0.0, 1.0)
-        self.values = np.nan_to_num(self.values, nan=0.0)
+        self.log_a = np.log(asini).reshape(n_p, n_a)
+        self.values = np.nan_to_num(np.clip(frac.reshape(n_p, n_a), 0.0, 1.0), nan=0.0)
+        self.regular = bool(np.allclose(self.log_a, self.log_a[0], rtol=0, atol=1e-9))
 
     def _along_asini(self, j, log_a):
         """Interpolation in log a1 sin i / c along period row ``j`` (held at its ends)."""
@@ -65,6 +68,17 @@ class GridCompleteness:
             return self._along_asini(0, la).reshape(shape)
         k = np.clip(np.searchsorted(self.log_p, lp, side="right") - 1, 0, self.log_p.size - 2)
         t = (lp - self.log_p[k]) / (self.log_p[k + 1] - self.log_p[k])
+        if self.regular:  # one a1 sin i / c axis for every period: plain bilinear interpolation
+            axis = self.log_a[0]
+            la = np.clip(la, axis[0], axis[-1])
+            if axis.size == 1:
+                lo, hi = self.values[k, 0], self.values[k + 1, 0]
+            else:
+                j = np.clip(np.searchsorted(axis, la, side="right") - 1, 0, axis.size - 2)
+                u = (la - axis[j]) / (axis[j + 1] - axis[j])
+                lo = (1.0 - u) * self.values[k, j] + u * self.values[k, j + 1]
+                hi = (1.0 - u) * self.values[k + 1, j] + u * self.values[k + 1, j + 1]
+            return ((1.0 - t) * lo + t * hi).reshape(shape)
         out = np.empty_like(lp)
         for j in np.unique(k):
             sel = k == j
@@ -114,7 +128,8 @@ def completeness_functions(targets, completeness: pd.DataFrame, limits: pd.DataF
         ``{target: GridCompleteness or LimitCompleteness}``; targets with
         neither table are left out.
     """
-    grids = dict(tuple(completeness.groupby("target"))) if len(completeness) and "target" in completeness else {}
+    has = len(completeness) and "target" in completeness
+    grids = dict(tuple(completeness.sort_values(["target", "porb", "asini"]).groupby("target"))) if has else {}
     lims = dict(tuple(limits.groupby("target"))) if len(limits) and "target" in limits else {}
     out = {}
     for target in targets:
@@ -132,7 +147,41 @@ def cell_nodes(lo: float, hi: float, n: int, log: bool = True) -> np.ndarray:
     return lo + (np.arange(n) + 0.5) / n * (hi - lo)
 
 
-def mean_completeness(func, m1: float, cells, n_cosi: int = 24) -> np.ndarray:
+def cell_points(m1: float, cells, n_cosi: int = 24):
+    """Every (P, a1 sin i / c) node of the cells for primary mass ``m1``, and each cell's number of nodes.
+
+    Parameters
+    ----------
+    m1 : float
+        Primary mass [Msun].
+    cells : list of (numpy.ndarray, numpy.ndarray)
+        Per cell, the period nodes [d] and companion-mass nodes [Msun] (equal
+        weights: :func:`cell_nodes` with the cell's prior).
+    n_cosi : int
+        Inclination nodes, uniform in cos i (isotropic orientations).
+
+    Returns
+    -------
+    porb, asini : numpy.ndarray
+        The nodes [d], [s], cell after cell.
+    sizes : numpy.ndarray of int
+        Nodes per cell.
+    """
+    sin_i = np.sqrt(1.0 - cosi_nodes(n_cosi) ** 2)
+    periods, asinis, sizes = [], [], []
+    for p_nodes, m_nodes in cells:
+        p = np.asarray(p_nodes, float)[:, None, None]
+        m = np.asarray(m_nodes, float)[None, :, None]
+        a = asini_of_masses(p, m1, m, sin_i[None, None, :])
+        periods.append(np.broadcast_to(p, a.shape).ravel())
+        asinis.append(a.ravel())
+        sizes.append(a.size)
+    if not sizes:
+        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
+    return np.concatenate(periods), np.concatenate(asinis), np.array(sizes)
+
+
+def mean_completeness(func, m1: float, cells, n_cosi: int = 24, points=None) -> np.ndarray:
     """The average of a target's completeness over companions drawn from each cell.
 
     Parameters
@@ -142,26 +191,21 @@ def mean_completeness(func, m1: float, cells, n_cosi: int = 24) -> np.ndarray:
     m1 : float
         The target's primary mass [Msun].
     cells : list of (numpy.ndarray, numpy.ndarray)
-        Per cell, the period nodes [d] and companion-mass nodes [Msun] (equal
-        weights: :func:`cell_nodes` with the cell's prior).
+        Per cell, the period nodes [d] and companion-mass nodes [Msun]
+        (:func:`cell_points`).
     n_cosi : int
         Inclination nodes, uniform in cos i (isotropic orientations).
+    points : tuple, optional
+        :func:`cell_points` of (m1, cells, n_cosi), when already computed
+        (they depend on m1 only, not on the target).
 
     Returns
     -------
     numpy.ndarray, shape (len(cells),)
         Mean completeness of each cell, in [0, 1].
     """
-    sin_i = np.sqrt(1.0 - cosi_nodes(n_cosi) ** 2)
-    periods, asinis, sizes = [], [], []
-    for p_nodes, m_nodes in cells:  # every cell's points in one call of func
-        p = np.asarray(p_nodes, float)[:, None, None]
-        m = np.asarray(m_nodes, float)[None, :, None]
-        a = asini_of_masses(p, m1, m, sin_i[None, None, :])
-        periods.append(np.broadcast_to(p, a.shape).ravel())
-        asinis.append(a.ravel())
-        sizes.append(a.size)
-    if not sizes:
+    porb, asini, sizes = points if points is not None else cell_points(m1, cells, n_cosi)
+    if not len(sizes):
         return np.zeros(0)
-    values = func(np.concatenate(periods), np.concatenate(asinis))
-    return np.array([chunk.mean() for chunk in np.split(values, np.cumsum(sizes)[:-1])])
+    values = func(porb, asini)
+    return np.add.reduceat(values, np.concatenate([[0], np.cumsum(sizes)[:-1]])) / sizes

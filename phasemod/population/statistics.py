@@ -42,7 +42,7 @@ from phasemod.population.columns import (
 from phasemod.population.config import PopulationConfig
 from phasemod.population.draws import draw_catalogue
 from phasemod.population.fraction import fraction_posterior, summarise_posterior
-from phasemod.population.sensitivity import cell_nodes, completeness_functions, mean_completeness
+from phasemod.population.sensitivity import cell_nodes, cell_points, completeness_functions, mean_completeness
 
 __all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table",
            "survey_completeness", "systems_table", "histograms", "summary_table", "population_tables"]
@@ -101,7 +101,8 @@ def sample(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.Dat
     m1_map = _m1_of(targets, default_m1)
     m1 = np.array([m1_map.get(t, default_m1) for t in kept], dtype=float)
     cands = candidates if len(candidates) and "target" in candidates else pd.DataFrame({"target": pd.Series(dtype=str)})
-    cands = cands[cands["target"].map(lambda t: status.get(t) in DETECTED)]
+    detected = [t for t, st in status.items() if st in DETECTED]
+    cands = cands[cands["target"].isin(detected)]
     if cfg.converged_only and "converged" in cands:
         cands = cands[cands["converged"].fillna(False).astype(bool)]
     cands = cands.drop_duplicates("target").reset_index(drop=True)
@@ -131,8 +132,12 @@ def mass_cells(cfg: PopulationConfig):
 def completeness_matrix(smp: Sample, cells, n_cosi: int) -> np.ndarray:
     """Bin-averaged completeness of every target of ``smp`` in every cell, shape (n_targets, n_cells)."""
     out = np.zeros((len(smp.targets), len(cells)))
+    points = {}  # the nodes depend on m1 alone
     for i, t in enumerate(smp.targets):
-        out[i] = mean_completeness(smp.functions[t], smp.m1[i], cells, n_cosi)
+        m1 = float(smp.m1[i])
+        if m1 not in points:
+            points[m1] = cell_points(m1, cells, n_cosi)
+        out[i] = mean_completeness(smp.functions[t], m1, cells, n_cosi, points=points[m1])
     return out
 
 
@@ -197,13 +202,14 @@ def fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: 
     return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
 
 
-def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 40) -> pd.DataFrame:
+def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 30) -> pd.DataFrame:
     """The sample's completeness against period (m2 over m2_range) and against m2 (periods over the bins)."""
     p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
     periods = np.geomspace(p_edges[0], p_edges[-1], n_points)
     masses = np.geomspace(m_edges[0], m_edges[-1], n_points)
     m_nodes = _m2_nodes(*cfg.m2_range, cfg)
-    p_nodes = mass_cells(cfg)[0][0]
+    p_edges_all = np.asarray(cfg.porb_bins, float)
+    p_nodes = np.concatenate([cell_nodes(lo, hi, max(2, cfg.n_sub // 2)) for lo, hi in zip(p_edges_all[:-1], p_edges_all[1:])])
     cells = [(np.array([p]), m_nodes) for p in periods] + [(p_nodes, np.array([m])) for m in masses]
     cm = completeness_matrix(smp, cells, cfg.n_cosi)
     rows = []
@@ -230,6 +236,11 @@ def systems_table(smp: Sample, targets: pd.DataFrame, draws: pd.DataFrame, sourc
     """One row per candidate: orbit, f(M), m2 and q over the draws, completeness weight."""
     status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
     by_target = dict(tuple(draws.groupby("target"))) if len(draws) else {}
+    own = {}
+    if len(smp.candidates) and smp.targets:  # the sample's mean completeness at each candidate's own orbit
+        p, a = smp.candidates["porb"].to_numpy(float), smp.candidates["asini"].to_numpy(float)
+        total = sum(smp.functions[s](p, a) for s in smp.targets) / len(smp.targets)
+        own = dict(zip(smp.candidates["target"], total))
     rows = []
     for row in smp.candidates.to_dict("records"):
         t = row["target"]
@@ -255,9 +266,8 @@ def systems_table(smp: Sample, targets: pd.DataFrame, draws: pd.DataFrame, sourc
         out["q"], out["q_err_minus"], out["q_err_plus"] = _quantiles(m2 / m1)
         out["m2_source"] = "q" if measured else "isotropic"
         out["draws_from"] = sources.get(t, "")
-        own = [smp.functions[s](np.array([out["porb"]]), np.array([out["asini"]]))[0] for s in smp.targets]
-        out["completeness_own"] = float(np.mean(own)) if own else np.nan
-        out["weight"] = 1.0 / out["completeness_own"] if own and out["completeness_own"] > 0 else np.inf
+        out["completeness_own"] = float(own.get(t, np.nan))
+        out["weight"] = 1.0 / out["completeness_own"] if out["completeness_own"] > 0 else np.inf
         conv = row.get("converged", np.nan)
         out["converged"] = bool(conv) if conv is not None and pd.notna(conv) else False
         out["counted"] = t in smp.counted
@@ -384,7 +394,7 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
     smp = sample(targets, candidates, completeness, limits, cfg, default_m1)
     m1_map = dict(zip(smp.targets, smp.m1)) | {t: m for t, m in _m1_of(targets, default_m1).items() if t not in smp.index}
     draws, sources = draw_catalogue(smp.candidates, m1_map, cfg.n_draws, seed, chains if cfg.use_chains else None,
-                                    cfg.m2_prior, default_m1)
+                                    cfg.m2_prior, default_m1, support=(cfg.m2_bins[0], cfg.m2_bins[-1]))
     counted_draws = draws[draws["target"].isin(smp.counted)] if len(draws) else draws
     systems = systems_table(smp, targets, draws, sources)
     medians = systems.loc[systems["counted"], ["target", "porb", "m2"]] if len(systems) else \

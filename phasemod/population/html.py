@@ -1,0 +1,119 @@
+"""HTML pages of the population rule for the Snakemake report: a survey summary and a sortable candidate table.
+
+Both are single self-contained files (no external script or style sheet), so
+they open from the report's zip or from the results folder alike; every value
+is escaped.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["table_html", "summary_page", "candidates_page"]
+
+_SORT_SCRIPT = """<script>
+document.querySelectorAll('table.sortable th').forEach(function (th, col) {
+  th.style.cursor = 'pointer';
+  th.addEventListener('click', function () {
+    var table = th.closest('table'), body = table.tBodies[0];
+    var rows = Array.from(body.rows), asc = th.dataset.asc !== 'true';
+    rows.sort(function (a, b) {
+      var x = a.cells[col].dataset.v, y = b.cells[col].dataset.v;
+      var nx = parseFloat(x), ny = parseFloat(y);
+      var c = (isNaN(nx) || isNaN(ny)) ? x.localeCompare(y) : nx - ny;
+      return asc ? c : -c;
+    });
+    rows.forEach(function (r) { body.appendChild(r); });
+    th.dataset.asc = asc;
+  });
+});
+</script>"""
+_STYLE = ("<style>body{font-family:sans-serif;font-size:13px;margin:1em}table{border-collapse:collapse}"
+          "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}th{background:#eee}</style>")
+
+
+def _cell(value) -> tuple[str, str]:
+    """(sort key, shown text) of one value."""
+    if isinstance(value, (bool, np.bool_)):
+        return str(int(value)), "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(value), str(value)
+    if isinstance(value, (float, np.floating)):
+        if not np.isfinite(value):
+            return "nan", "" if np.isnan(value) else str(value)
+        return repr(float(value)), f"{value:.4g}"
+    text = "" if value is None or (isinstance(value, float) and np.isnan(value)) else str(value)
+    return text, text
+
+
+def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "") -> str:
+    """One HTML table of ``frame`` (numbers to 4 significant digits, sortable by clicking a header)."""
+    cls = ' class="sortable"' if sortable else ""
+    ident = f' id="{html.escape(table_id)}"' if table_id else ""
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
+    rows = []
+    for rec in frame.itertuples(index=False):
+        cells = []
+        for v in rec:
+            key, text = _cell(v)
+            cells.append(f'<td data-v="{html.escape(key)}">{html.escape(text)}</td>')
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table{cls}{ident}><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+
+
+def _page(title: str, body: str) -> str:
+    return (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>{_STYLE}</head>"
+            f"<body><h1>{html.escape(title)}</h1>{body}{_SORT_SCRIPT}</body></html>")
+
+
+def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_mass: pd.DataFrame, path) -> Path:
+    """The survey summary: counts by status, the headline binary fraction and the fraction tables."""
+    items = summary.set_index("item") if len(summary) else pd.DataFrame(columns=["value", "text"])
+    counts = summary[summary["item"].str.startswith("status_") | (summary["item"] == "targets")] if len(summary) else summary
+    counts = counts.assign(status=counts["item"].str.replace("status_", "", regex=False),
+                           targets=counts["value"].astype(int))[["status", "targets"]] if len(counts) else counts
+
+    def value(key):
+        return float(items.loc[key, "value"]) if key in items.index else np.nan
+
+    f, lo, hi = value("total_fraction"), value("total_fraction_err_minus"), value("total_fraction_err_plus")
+    m2 = fraction_period[["m2_lo", "m2_hi"]].iloc[0].tolist() if len(fraction_period) else [np.nan, np.nan]
+    p = [fraction_period["porb_lo"].min(), fraction_period["porb_hi"].max()] if len(fraction_period) else [np.nan] * 2
+    cols = ["porb_lo", "porb_hi", "m2_lo", "m2_hi", "n_targets", "n_detected", "completeness_mean", "n_effective",
+            "fraction", "fraction_err_minus", "fraction_err_plus", "fraction_upper95"]
+    body = [
+        "<h2>Targets by status</h2>", table_html(counts, sortable=False, table_id="status"),
+        "<h2>Binary fraction</h2>",
+        f'<p id="total">Completeness-corrected fraction of searched targets with a companion of '
+        f"P = {p[0]:g}-{p[1]:g} d and m2 = {m2[0]:g}-{m2[1]:g} Msun: "
+        f"<b>{f:.3f}</b> (-{lo:.3f} / +{hi:.3f}, 68 per cent).</p>",
+        "<h3>against period</h3>", table_html(fraction_period.reindex(columns=cols), table_id="fraction_period"),
+        "<h3>against companion mass</h3>", table_html(fraction_mass.reindex(columns=cols), table_id="fraction_mass"),
+        "<h2>Numbers</h2>", table_html(summary, sortable=False, table_id="summary"),
+    ]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(_page("phasemod survey summary", "".join(body)))
+    return path
+
+
+#: Columns of the candidate table page, in order.
+CANDIDATE_PAGE_COLUMNS = ("target", "status", "pulsators", "porb", "porb_err_minus", "porb_err_plus", "asini",
+                          "asini_err_minus", "asini_err_plus", "e", "e_err_minus", "e_err_plus", "mass_function",
+                          "m2_min", "m2", "q", "q_measured", "completeness_own", "converged", "draws_from")
+
+
+def candidates_page(systems: pd.DataFrame, path) -> Path:
+    """Every candidate in one sortable table (click a column header to sort)."""
+    frame = systems.reindex(columns=list(CANDIDATE_PAGE_COLUMNS))
+    body = (f"<p>{len(frame)} candidates; click a header to sort. Orbits: posterior medians and 68 per cent "
+            "points; m2 and q over isotropic inclinations (q measured for PB2).</p>"
+            + table_html(frame, table_id="candidates"))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(_page("phasemod candidates", body))
+    return path

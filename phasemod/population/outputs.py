@@ -1,0 +1,55 @@
+"""Write the population tables, figures and report pages of a survey (the ``population`` rule)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from phasemod.population.draws import chain_files
+from phasemod.population.html import candidates_page, summary_page
+from phasemod.population.plots import population_figures
+from phasemod.population.statistics import population_tables
+from phasemod.tables import read_table, write_table
+
+__all__ = ["TABLE_NAMES", "FIGURE_NAMES", "run_population"]
+
+#: Tables written (``{name}.parquet``).
+TABLE_NAMES = ("fraction_period", "fraction_mass", "survey_completeness", "systems", "histograms", "summary")
+#: Figures written (``{name}.png``).
+FIGURE_NAMES = ("fraction_period", "fraction_mass", "ep_diagram", "mass_function", "mass_ratio")
+
+
+def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config: dict, provenance: dict,
+                   chains_dirs=()) -> dict:
+    """Read a survey's catalogues and write its population tables, figures and pages.
+
+    Parameters
+    ----------
+    catalogue : dict
+        Paths of ``targets``, ``candidates``, ``completeness`` and ``detection_limits``.
+    tables_dir, figures_dir : path
+        Folders of the tables (``{name}.parquet``) and figures (``{name}.png``).
+    pages : dict
+        Paths of the ``summary`` and ``candidates`` HTML pages.
+    config : dict
+        The survey settings (``population``, ``seed`` and ``m1`` are used).
+    provenance : dict
+        Stored in every table.
+    chains_dirs : iterable of path
+        Folders with the fits' chain files.
+
+    Returns
+    -------
+    dict
+        The tables of :func:`phasemod.population.statistics.population_tables`.
+    """
+    frames = {name: read_table(path) for name, path in catalogue.items()}
+    tables = population_tables(frames["targets"], frames["candidates"], frames["completeness"],
+                               frames["detection_limits"], config.get("population"), chain_files(chains_dirs),
+                               seed=int(config.get("seed", 0)), default_m1=float(config.get("m1", 1.8)))
+    for name in TABLE_NAMES:
+        frame, columns = tables[name]
+        write_table(frame, Path(tables_dir) / f"{name}.parquet", provenance, columns)
+    population_figures(tables, figures_dir)
+    summary_page(tables["summary"][0], tables["fraction_period"][0], tables["fraction_mass"][0], pages["summary"])
+    candidates_page(tables["systems"][0], pages["candidates"])
+    return tables

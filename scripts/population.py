@@ -1,0 +1,18 @@
+"""Workflow wrapper: completeness-corrected population statistics of the survey (phasemod.population)."""
+
+import logging
+
+from phasemod.population.outputs import run_population
+from phasemod.provenance import provenance
+from phasemod.survey.batch import setup_logging
+
+sm = snakemake  # noqa: F821 - injected by Snakemake
+setup_logging(sm.log[0])
+tables = run_population(
+    {name: sm.input[name] for name in ("targets", "candidates", "completeness", "detection_limits")},
+    sm.params.tables, sm.params.figures,
+    {"summary": sm.output.summary_page, "candidates": sm.output.candidates_page},
+    sm.params.config, provenance(sm.params.config, stage="population"), chains_dirs=sm.input.chains)
+summary = tables["summary"][0].set_index("item")["value"]
+logging.info("population: %d candidates counted; binary fraction %.3f -%.3f +%.3f", summary["candidates_counted"],
+             summary["total_fraction"], summary["total_fraction_err_minus"], summary["total_fraction_err_plus"])
