@@ -18,7 +18,7 @@ import numpy as np
 
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
 
-__all__ = ["KNOWN_CADENCES", "piece_bounds", "piece_cadences", "fastest_cadence"]
+__all__ = ["KNOWN_CADENCES", "snap_cadence", "piece_bounds", "piece_cadences", "fastest_cadence"]
 
 #: Known sampling intervals [d]: Kepler long and short cadence; TESS 20 s, 2 min, 200 s, 10 min, 30 min.
 KNOWN_CADENCES = (KEPLER_LC_CADENCE, KEPLER_LC_CADENCE / 30.0, 20.0 / DAY, 120.0 / DAY, 200.0 / DAY,
@@ -33,7 +33,8 @@ def piece_bounds(time, max_gap: float = 0.5) -> list[np.ndarray]:
     return np.split(np.arange(time.size), edges)
 
 
-def _snap(step: float) -> float:
+def snap_cadence(step: float) -> float:
+    """A median time step [d] as its known cadence (within 0.5 per cent), else Kepler long cadence."""
     for known in KNOWN_CADENCES:
         if abs(step / known - 1.0) < _TOLERANCE:
             return known
@@ -46,7 +47,7 @@ def piece_cadences(time, max_gap: float = 0.5) -> list[float]:
     out = []
     for piece in piece_bounds(time, max_gap):
         steps = np.diff(time[piece])
-        out.append(_snap(float(np.median(steps))) if steps.size else KEPLER_LC_CADENCE)
+        out.append(snap_cadence(float(np.median(steps))) if steps.size else KEPLER_LC_CADENCE)
     return out
 
 

@@ -22,6 +22,7 @@ import pandas as pd
 
 from phasemod.config import defaults
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
+from phasemod.photometry.cadence import snap_cadence
 
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 TIMEDELAYS = defaults("timedelays")
@@ -53,7 +54,7 @@ class Segment:
         return self.stop - self.first
 
 
-def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverage=TIMEDELAYS["min_coverage"], cadence=KEPLER_LC_CADENCE, origin=None):
+def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverage=TIMEDELAYS["min_coverage"], cadence=None, origin=None):
     """Cut a sorted time series into consecutive segments of equal length.
 
     Parameters
@@ -66,7 +67,11 @@ def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverag
         Minimum fraction of the segment's cadences that must hold data;
         emptier segments (gaps, quarter ends) are skipped.
     cadence : float, optional
-        Sampling interval [d], to turn a point count into coverage.
+        Sampling interval [d], to turn a point count into coverage; by default each
+        segment's own (its median time step as a known cadence,
+        :func:`phasemod.photometry.cadence.snap_cadence`: Kepler long cadence for Kepler
+        data, a TESS sector's 20 s to 30 min), so a mixed Kepler + TESS light curve
+        counts each segment's coverage on its own grid.
     origin : float, optional
         Start of the first segment [d]; the first time stamp by default.
 
@@ -81,10 +86,16 @@ def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverag
     n_seg = int(np.floor((time[-1] - origin) / segment_length)) + 1
     starts = origin + segment_length * np.arange(n_seg + 1)
     bounds = np.searchsorted(time, starts)
-    needed = min_coverage * segment_length / cadence
     segments = []
     for k in range(n_seg):
         first, stop = int(bounds[k]), int(bounds[k + 1])
+        if cadence is not None:
+            step = cadence
+        elif stop - first >= 2:
+            step = snap_cadence(float(np.median(np.diff(time[first:stop]))))
+        else:
+            step = KEPLER_LC_CADENCE
+        needed = min_coverage * segment_length / step
         if stop - first >= max(needed, 3):
             segments.append(Segment(starts[k], starts[k] + segment_length, first, stop))
     return segments

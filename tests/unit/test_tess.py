@@ -15,6 +15,10 @@ from astropy.io import fits
 from phasemod.constants import BTJD_TO_CATALOGUE, DAY
 from phasemod.io import IngestError, read_lightcurve
 from phasemod.io.canonical import make_lightcurve
+from phasemod.photometry.cadence import fastest_cadence, piece_cadences
+from phasemod.photometry.filtering import highpass_lightcurve
+from phasemod.photometry.frequencies import extract_frequencies
+from phasemod.timedelays.segments import make_segments
 from phasemod.io.tess_fits import DEFAULT_TESS_BITMASK, TESS_NAMED_BITMASKS, read_tess_fits, sector_table
 from phasemod.simulate.timestamps import (
     ffi_cadence_s,
@@ -260,3 +264,38 @@ def test_text_btjd_never_guessed_and_bkjd_only_where_it_cannot_be_btjd(tmp_path)
     rec = read_lightcurve(tmp_path / "kep.txt", min_span_days=0).attrs["provenance"]["inputs"][0]
     assert rec["time_format"] == "bkjd" and rec["time_format_reason"] == "detected from the values"
     assert isinstance(back, pd.DataFrame)
+
+
+# ---------------------------------------------------------------- the hound's cadence handling (issue 17, item 3)
+
+
+def test_each_cadence_filtered_on_its_own_grid_and_its_own_nyquist():
+    """2-min data filter cleanly; a 30-c/d mode is found at 30 c/d where a 2-min sector breaks the FFI alias,
+    and flagged ambiguous (alias 48 - 30 = 18 c/d) in 30-min FFIs alone."""
+    rng = np.random.default_rng(2)
+    found, segments = {}, {}
+    for label, cad in (("mixed", lambda s: 120.0 if s == 14 else 1800.0), ("ffi", 1800.0), ("2min", 120.0)):
+        t, sector, _ = tess_timestamps("14-17", cad)
+        slow = 3 * np.sin(2 * np.pi * 0.4 * t)
+        flux = 2.0 * np.cos(2 * np.pi * 30.0 * t + 0.3) + 1.5 * np.cos(2 * np.pi * 13.7 * t) + slow
+        flux += rng.normal(0, 0.5, t.size)
+        hp = highpass_lightcurve(t, flux)
+        assert np.isfinite(hp).all()
+        residual = hp - 2.0 * np.cos(2 * np.pi * 30.0 * t + 0.3) - 1.5 * np.cos(2 * np.pi * 13.7 * t)
+        assert np.std(residual) < 0.6  # the 0.4-c/d signal (3 mmag) is gone, the modes are kept
+        modes = extract_frequencies(t, hp, max_modes=4)
+        found[label] = modes.iloc[0]
+        steps = {round(c * DAY) for c in piece_cadences(t)}
+        assert steps == ({120, 1800} if label == "mixed" else {int(cad) if not callable(cad) else 0})
+        # segment coverage is counted on each segment's own grid: the same segments at every cadence
+        segments[label] = len(make_segments(t, 4.0, 0.5))
+        if label == "mixed":  # one cadence for all (2 min) would throw the FFI sectors' segments away
+            two_min_grid = make_segments(t, 4.0, 0.5, cadence=120.0 / DAY)
+            assert {sector[s.first] for s in two_min_grid} == {14}
+    assert fastest_cadence(tess_timestamps("14-17", lambda s: 120.0 if s == 14 else 1800.0)[0]) * DAY == \
+        pytest.approx(120.0)
+    for label in found:
+        assert found[label]["frequency"] == pytest.approx(30.0, abs=1e-3)
+    assert found["ffi"]["alias_ambiguous"] and not found["mixed"]["alias_ambiguous"]
+    assert not found["2min"]["alias_ambiguous"]
+    assert segments["mixed"] == segments["ffi"] == segments["2min"] >= 24
