@@ -658,10 +658,28 @@ properties:
         description: Also fit `long_period_candidate` targets.
       jitter:
         type: boolean
+        default: false
+        description: >-
+          Fit an extra white-noise term s [s] with the orbit, added to the delay errors in quadrature
+          (real delays scatter beyond their formal errors, e.g. KIC 9651065 chi2_red ~ 8). Off by default
+          since the error scale (next) does this job for the effective errors of the time-delay stage
+          and can also shrink them; with both on, k and s trade off along a ridge and the sampler mixes
+          more slowly (their rms gates convergence).
+      error_scale:
+        type: boolean
         default: true
         description: >-
-          Fit an extra white-noise term with the orbit (real delays scatter beyond their formal errors,
-          e.g. KIC 9651065 chi2_red ~ 8).
+          Fit a factor k of the delay errors with the orbit (errors sqrt(k^2 sigma^2 + jitter^2), ln k
+          uniform on 0.1-10): the time-delay stage's errors can be too large as well as too small for a
+          star, and only a factor can shrink them (docs/performance/fitting.md, coverage).
+      asini_prior:
+        enum: [modified_jeffreys, uniform]
+        default: modified_jeffreys
+        description: >-
+          Prior of a1 sin i / c (and a2 sin i / c): modified Jeffreys 1 / (asini + a0), log-uniform above
+          the knee a0 = median delay error x sqrt(2 / n) and uniform below it, or uniform (which favours
+          large orbits: posterior medians of a1 sin i / c high by 0.2-0.5 sigma at low S/N,
+          docs/performance/fitting.md).
       gradient:
         type: boolean
         default: true

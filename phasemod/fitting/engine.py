@@ -42,8 +42,10 @@ stated ones:
 sampled            meaning                                     prior (documented choice)
 =================  ==========================================  ==============================
 ``ln_porb``        ln of the orbital period P [d]              P uniform on [porb_min, porb_max]
-``ln_amp1``        ln of the first harmonic's amplitude,       asini uniform on (0, asini_max]
-                   a1 sin i / c x xi_1(e, varpi) [s]
+``ln_amp1``        ln of the first harmonic's amplitude,       asini ~ 1 / (asini + a0) on
+                   a1 sin i / c x xi_1(e, varpi) [s]           (0, asini_max] (modified Jeffreys,
+                                                               a0 = problem.asini_knee), or
+                                                               uniform (``asini_prior``)
 ``sqrt_e_cos_w``   sqrt(e) cos(varpi)                          uniform on the unit disc, i.e.
 ``sqrt_e_sin_w``   sqrt(e) sin(varpi)                          e uniform on [0, e_max), varpi
                                                                uniform on [0, 2 pi) (periodic)
@@ -51,6 +53,7 @@ sampled            meaning                                     prior (documented
                    phi_p + delta_1(e, varpi) [rad]: well       uniform on [0, 1) (periodic)
                    defined even at e = 0
 ``jitter``         extra white noise s [s] (optional)          uniform |s| on [0, jitter_max]
+``ln_error_scale`` ln of the error scale k (optional)          uniform on [ln 0.1, ln 10]
 ``tau0``           offset [s]                                  flat (improper)
 ``gradient``       drift [s/d] (Sect 3.2)                      flat (improper)
 =================  ==========================================  ==============================
@@ -86,10 +89,18 @@ RV jitter) and the delays of a second pulsator (a2 sin i / c, varpi + pi) to
 the same likelihood, sampler and summaries; with RVs alone it is an RV-only
 fit.  :func:`phasemod.fitting.result.predicted_rv` turns any fit into an RV curve with its band.
 
-Noise: the likelihood uses the formal delay errors; with ``jitter=True`` a
-white-noise term ``s`` is added in quadrature and marginalised (recommended
-for real stars, whose segment errors are often too small: KIC 9651065 has
-reduced chi^2 ~ 7).  ``flags["errors_underestimated"]`` reports a formal
+Noise: the likelihood uses the delay errors it is given (the survey's are the
+time-delay stage's effective errors, :mod:`phasemod.timedelays.noise`); with
+``jitter=True`` a white-noise term ``s`` is added in quadrature and
+marginalised (recommended for real stars, whose segment errors are often too
+small: KIC 9651065 has reduced chi^2 ~ 7); with ``error_scale=True`` the
+errors are multiplied by a factor k, ln k uniform on (0.1, 10), also
+marginalised: the only way a fit can learn that the errors are too *large*
+(measured on realistic simulated stars, docs/performance/fitting.md).  With
+both, the data fix ``k^2 sigma^2 + s^2`` rather than k and s apart; their
+rms (``noise_rms``) gates convergence in their place.
+``flags["errors_underestimated"]`` reports a chi^2 with the given errors
+that is improbable (p < 0.001).
 """
 
 from __future__ import annotations
@@ -267,7 +278,8 @@ def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_step
             x = centre_circular(x, CIRCULAR[name])
         rhat[name] = mcmc.split_rhat(x)
         ess[name] = min(mcmc.ess_bulk(x), mcmc.ess_tail(x))
-    gating = [n for n in rhat if resolved or n not in ANGLES]
+    nongating = getattr(problem, "nongating", ())
+    gating = [n for n in rhat if (resolved or n not in ANGLES) and n not in nongating]
     rhat_max = max([res.rhat_max] + [rhat[n] for n in gating])
     ess_min = min([res.ess_min] + [ess[n] for n in gating])
     converged = bool(rhat_max < rhat_target and ess_min >= ess_target)
@@ -370,6 +382,8 @@ def fit_orbit(
     mixture=None,
     de_fraction=FIT["de_fraction"],
     max_readapt=FIT["max_readapt"],
+    error_scale=False,
+    asini_prior=FIT["asini_prior"],
 ):
     """Fit a Keplerian orbit to time delays: period search, PM2 start, MCMC.
 
@@ -434,6 +448,16 @@ def fit_orbit(
     max_readapt : int, optional
         Most unconverged production runs whose chains outgrew the proposal
         that become burn-in, the proposal adapted again on them.
+    error_scale : bool, optional
+        Fit an error scale k of the delays beside the jitter: errors
+        ``sqrt(k^2 sigma^2 + s^2)``, ln k uniform on
+        :data:`phasemod.fitting.problem.ERROR_SCALE_RANGE` (the survey turns
+        it on with its ``fit.error_scale`` setting; off here, as the jitter).
+        Unlike the jitter it also acts on phase-binned delays.
+    asini_prior : {"modified_jeffreys", "uniform"}, optional
+        Prior of a1 sin i / c: ``1 / (asini + a0)`` (log-uniform above the
+        knee a0 = median error x sqrt(2 / n), :func:`phasemod.fitting.problem.asini_knee`;
+        the default) or uniform on (0, asini_max].
 
     Returns
     -------
@@ -450,7 +474,8 @@ def fit_orbit(
         n_burn=n_burn, max_steps=max_steps, segment_length=segment_length, t_ref=t_ref, jitter=jitter,
         gradient=gradient, marginalise_linear=marginalise_linear, porb_fixed=porb_fixed, n_bins=n_bins,
         max_period_factor=max_period_factor, asini_max=asini_max, e_max=e_max, rhat_target=rhat_target,
-        ess_target=ess_target, mixture=mixture, de_fraction=de_fraction, max_readapt=max_readapt)
+        ess_target=ess_target, mixture=mixture, de_fraction=de_fraction, max_readapt=max_readapt,
+        error_scale=error_scale, asini_prior=asini_prior)
     return FitResult(**_result_fields(target, problem, start, post, settings, report_data),
                      seconds=time.perf_counter() - clock)
 
@@ -467,7 +492,7 @@ def _result_fields(target, problem, start, post, settings, data):
 def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_burn, max_steps, segment_length,
                   t_ref, jitter, gradient, marginalise_linear, porb_fixed, n_bins, max_period_factor, asini_max,
                   e_max, rhat_target, ess_target, mixture, columns=(), de_fraction=FIT["de_fraction"],
-                  max_readapt=FIT["max_readapt"]):
+                  max_readapt=FIT["max_readapt"], error_scale=False, asini_prior=FIT["asini_prior"]):
     """One star's delays: the compiled problem, its start (period search, PM2, grid) and the engine."""
     _check_options(target, jitter, n_bins)
     data = _delay_data(delays, segment_length, t_ref, f"delays of {target!r}")
@@ -496,9 +521,10 @@ def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_
                     gradient=bool(gradient), marginalise_linear=bool(marginalise_linear),
                     porb_fixed=porb_fixed, n_bins=n_bins, asini_max=float(asini_max), e_max=float(e_max),
                     rhat_target=rhat_target, ess_target=ess_target, segment_length_median=seg,
-                    de_fraction=float(de_fraction), max_readapt=int(max_readapt))
+                    de_fraction=float(de_fraction), max_readapt=int(max_readapt), error_scale=bool(error_scale),
+                    asini_prior=str(asini_prior))
     jitter_max = 10.0 * np.std(data.tau) + 10.0 * np.median(data.tau_err)
-    common = dict(t_report=t_report, m1=float(m1))
+    common = dict(t_report=t_report, m1=float(m1), error_scale=bool(error_scale), asini_prior=str(asini_prior))
     prob = OrbitProblem(data, pmin, pmax, float(asini_max), float(e_max), jitter_max, bool(jitter),
                         bool(gradient), bool(marginalise_linear), porb_fixed, **common)
     best, candidates, peaks = initial_orbit(data, prob)
@@ -553,6 +579,8 @@ def fit_joint(
     mixture=None,
     de_fraction=FIT["de_fraction"],
     max_readapt=FIT["max_readapt"],
+    error_scale=False,
+    asini_prior=FIT["asini_prior"],
 ):
     """Fit one orbit to time delays and/or RVs of one or both stars (paper Sect 4).
 
@@ -590,6 +618,11 @@ def fit_joint(
         fitted as they are.
     jitter, rv_jitter : bool, optional
         Fit extra white noise of the delays [s] and of the RVs [km/s].
+    error_scale : bool, optional
+        Fit one error scale k of the delays (both stars'), as :func:`fit_orbit`.
+    asini_prior : {"modified_jeffreys", "uniform"}, optional
+        Prior of a1 sin i / c (and a2 sin i / c), as :func:`fit_orbit`; the knee
+        of each star from its delays (uniform for an RV-only fit).
     other parameters
         As :func:`fit_orbit`; ``marginalise_linear=False`` (sampled tau0 and
         gradient) exists for one star's delays only.
@@ -618,7 +651,7 @@ def fit_joint(
             delays, m1=m1, porb_range=porb_range, segment_length=segment_length, t_ref=t_ref, jitter=jitter,
             gradient=gradient, marginalise_linear=marginalise_linear, porb_fixed=porb_fixed, n_bins=n_bins,
             max_period_factor=max_period_factor, asini_max=asini_max, e_max=e_max, columns=JOINT_SUMMARY_COLUMNS,
-            **run)
+            error_scale=error_scale, asini_prior=asini_prior, **run)
         settings["rv_jitter"] = False
         return JointFitResult(**_result_fields(target, problem, st, post, settings, data),
                               seconds=time.perf_counter() - clock, pulsators=1)
@@ -663,7 +696,7 @@ def fit_joint(
     jit_max = 10.0 * (np.std(d1.tau) + np.median(d1.tau_err)) if d1 is not None else 1.0
     rvj_max = 10.0 * (np.std(rv.rv) + np.median(rv.rv_err)) if rv is not None else 1.0
     bounds = (pmin, pmax, float(asini_max), float(e_max), jit_max, rvj_max)
-    common = dict(t_report=t_report, m1=float(m1))
+    common = dict(t_report=t_report, m1=float(m1), error_scale=bool(error_scale), asini_prior=str(asini_prior))
     prob = JointProblem(d1, d2, rv, t_inner, bounds, jitter, rv_jitter, gradient, porb_fixed, **common)
 
     # ---- start: the best joint least-squares solution from several starts ----
@@ -685,7 +718,7 @@ def fit_joint(
                     porb_fixed=prob.porb_fixed, n_bins=n_bins, max_period_factor=float(max_period_factor),
                     asini_max=float(asini_max), e_max=float(e_max), rhat_target=rhat_target,
                     ess_target=ess_target, t_inner=t_inner, de_fraction=float(de_fraction),
-                    max_readapt=int(max_readapt))
+                    max_readapt=int(max_readapt), error_scale=bool(prob.error_scale), asini_prior=str(asini_prior))
     rng = target_rng(seed, target, "fit")
     post = sample_posterior(prob, st, rng, n_chains=n_chains, n_steps=n_steps, n_burn=n_burn, max_steps=max_steps,
                             rhat_target=rhat_target, ess_target=ess_target, mixture=mixture,

@@ -31,10 +31,15 @@ correction: the paper's uncorrected fit).
 
 Likelihood
 ----------
-Gaussian errors ``sigma_i`` plus an optional jitter ``s`` [s] added in
-quadrature (for delays whose formal errors are too small),
+Gaussian errors ``sigma_i`` scaled by an optional error scale ``k`` and
+with an optional jitter ``s`` [s] added in quadrature,
 
-    ln L = -1/2 sum_i [ r_i^2 / (sigma_i^2 + s^2) + ln 2 pi (sigma_i^2 + s^2) ].
+    ln L = -1/2 sum_i [ r_i^2 / V_i + ln 2 pi V_i ],   V_i = k^2 sigma_i^2 + s^2.
+
+``k`` (default 1) says how far the errors the time-delay stage gives are off
+for this star, either way: ``k < 1`` when they overestimate the scatter (a
+jitter alone can only add noise); ``s`` is noise that does not scale with
+them.
 
 The model is linear in ``tau0`` and ``gradient``; with flat priors they can be
 integrated out analytically (:func:`log_likelihood_marginal`), leaving a
@@ -148,11 +153,20 @@ def orbit_model_kernel(t, half, porb, asini, e, varpi, tp, out):
 @numba.njit(cache=True)
 def loglike_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, tau0, gradient, jitter, work):
     """ln L with all seven parameters explicit (``work``: scratch array of len(t))."""
+    return loglike_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, tau0, gradient, 1.0, jitter,
+                                 work)
+
+
+@numba.njit(cache=True)
+def loglike_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, tau0, gradient, scale, jitter,
+                          work):
+    """:func:`loglike_kernel` with the errors scaled: variance ``(scale sigma_i)^2 + jitter^2``."""
     orbit_model_kernel(t, half, porb, asini, e, varpi, tp, work)
     s2 = jitter * jitter
+    k2 = scale * scale
     total = 0.0
     for i in range(t.size):
-        var = err[i] * err[i] + s2
+        var = k2 * err[i] * err[i] + s2
         r = tau[i] - work[i] - tau0 - gradient * (t[i] - t_ref)
         total += r * r / var + np.log(var)
     return -0.5 * (total + t.size * LN_TWO_PI)
@@ -166,11 +180,20 @@ def loglike_marginal_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp,
     ``lin`` (length 5) receives the conditional Gaussian of the linear
     parameters: mean (tau0, gradient) and covariance (c00, c01, c11).
     """
+    return loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, 1.0, jitter,
+                                          use_gradient, work, lin)
+
+
+@numba.njit(cache=True)
+def loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, scale, jitter,
+                                   use_gradient, work, lin):
+    """:func:`loglike_marginal_kernel` with the errors scaled: variance ``(scale sigma_i)^2 + jitter^2``."""
     orbit_model_kernel(t, half, porb, asini, e, varpi, tp, work)
     s2 = jitter * jitter
+    k2 = scale * scale
     s0 = s1 = s2u = b0 = b1 = rr = logvar = 0.0
     for i in range(t.size):
-        w = 1.0 / (err[i] * err[i] + s2)
+        w = 1.0 / (k2 * err[i] * err[i] + s2)
         u = t[i] - t_ref
         r = tau[i] - work[i]
         s0 += w
@@ -390,23 +413,25 @@ def time_delay_model(t, porb, asini, e, varpi, tp, tau0=0.0, gradient=0.0, t_ref
     return segment_mean_delay(t, porb, asini, e, varpi, tp, segment_length) + tau0 + gradient * (t - t_ref)
 
 
-def chi2(data: DelayData, porb, asini, e, varpi, tp, tau0=0.0, gradient=0.0, jitter=0.0):
-    """Chi-squared of the delays against the model, errors sqrt(sigma^2 + jitter^2)."""
+def chi2(data: DelayData, porb, asini, e, varpi, tp, tau0=0.0, gradient=0.0, jitter=0.0, error_scale=1.0):
+    """Chi-squared of the delays against the model, errors sqrt((k sigma)^2 + jitter^2), k = ``error_scale``."""
     model = time_delay_model(data.time, porb, asini, e, varpi, tp, tau0, gradient, data.t_ref,
                              data.segment_length)
-    return float(np.sum((data.tau - model) ** 2 / (data.tau_err**2 + jitter**2)))
+    return float(np.sum((data.tau - model) ** 2 / ((error_scale * data.tau_err) ** 2 + jitter**2)))
 
 
-def log_likelihood(data: DelayData, porb, asini, e, varpi, tp, tau0=0.0, gradient=0.0, jitter=0.0):
-    """Gaussian ln L of the delays for all seven parameters (plus jitter [s])."""
+def log_likelihood(data: DelayData, porb, asini, e, varpi, tp, tau0=0.0, gradient=0.0, jitter=0.0,
+                   error_scale=1.0):
+    """Gaussian ln L of the delays for all seven parameters (plus jitter [s] and error scale)."""
     _check_orbit(porb, asini, e)
     work = np.empty(data.n)
-    return float(loglike_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref, float(porb),
-                                float(asini), float(e), float(varpi), float(tp), float(tau0), float(gradient),
-                                float(jitter), work))
+    return float(loglike_scaled_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref,
+                                       float(porb), float(asini), float(e), float(varpi), float(tp), float(tau0),
+                                       float(gradient), float(error_scale), float(jitter), work))
 
 
-def log_likelihood_marginal(data: DelayData, porb, asini, e, varpi, tp, jitter=0.0, gradient=True):
+def log_likelihood_marginal(data: DelayData, porb, asini, e, varpi, tp, jitter=0.0, gradient=True,
+                            error_scale=1.0):
     """ln of the likelihood integrated over tau0 (and the gradient) with flat priors.
 
     ``ln int int L dtau0 dgradient`` (up to the constant prior width): exact,
@@ -415,21 +440,21 @@ def log_likelihood_marginal(data: DelayData, porb, asini, e, varpi, tp, jitter=0
     """
     _check_orbit(porb, asini, e)
     work, lin = np.empty(data.n), np.empty(5)
-    return float(loglike_marginal_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref,
-                                         float(porb), float(asini), float(e), float(varpi), float(tp),
-                                         float(jitter), bool(gradient), work, lin))
+    return float(loglike_marginal_scaled_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref,
+                                                float(porb), float(asini), float(e), float(varpi), float(tp),
+                                                float(error_scale), float(jitter), bool(gradient), work, lin))
 
 
-def linear_parameters(data: DelayData, porb, asini, e, varpi, tp, jitter=0.0, gradient=True):
+def linear_parameters(data: DelayData, porb, asini, e, varpi, tp, jitter=0.0, gradient=True, error_scale=1.0):
     """Conditional posterior of (tau0, gradient) given the orbit: mean [s, s/d] and 2x2 covariance.
 
     With ``gradient=False`` the gradient row and column are zero.
     """
     _check_orbit(porb, asini, e)
     work, lin = np.empty(data.n), np.empty(5)
-    loglike_marginal_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref, float(porb),
-                            float(asini), float(e), float(varpi), float(tp), float(jitter), bool(gradient),
-                            work, lin)
+    loglike_marginal_scaled_kernel(data.time, data.tau, data.tau_err, data.half_window, data.t_ref, float(porb),
+                                   float(asini), float(e), float(varpi), float(tp), float(error_scale),
+                                   float(jitter), bool(gradient), work, lin)
     return lin[:2].copy(), np.array([[lin[2], lin[3]], [lin[3], lin[4]]])
 
 
@@ -624,19 +649,20 @@ def rv_log_likelihood_marginal(rv: RVData, porb, asini, e, varpi, tp, asini2=0.0
 
 
 def joint_log_likelihood(porb, asini, e, varpi, tp, delays=None, rv=None, delays2=None, asini2=0.0,
-                         jitter=0.0, rv_jitter=0.0, gradient=True):
+                         jitter=0.0, rv_jitter=0.0, gradient=True, error_scale=1.0):
     """ln L of delays (eq 12 smearing), the companion's delays and RVs, linear parameters integrated out.
 
     chi^2 = chi^2(delays of star 1) + chi^2(delays of star 2, asini2, varpi + pi)
     + chi^2(RVs, instantaneous, shared gamma); each delay set has its own
-    tau0 and gradient, all integrated out with flat priors.
+    tau0 and gradient, all integrated out with flat priors; both delay sets
+    share ``jitter`` and ``error_scale``.
     """
     total = 0.0
     if delays is not None:
-        total += log_likelihood_marginal(delays, porb, asini, e, varpi, tp, jitter, gradient)
+        total += log_likelihood_marginal(delays, porb, asini, e, varpi, tp, jitter, gradient, error_scale)
     if delays2 is not None:
         total += log_likelihood_marginal(delays2, porb, asini2, e, np.mod(varpi + np.pi, TWO_PI), tp, jitter,
-                                         gradient)
+                                         gradient, error_scale)
     if rv is not None:
         total += rv_log_likelihood_marginal(rv, porb, asini, e, varpi, tp, asini2, rv_jitter)[0]
     return total

@@ -38,8 +38,9 @@ from scipy import stats
 from phasemod import orbit
 from phasemod.fitting.likelihood import (
     DelayData,
-    loglike_kernel,
     loglike_marginal_kernel,
+    loglike_marginal_scaled_kernel,
+    loglike_scaled_kernel,
     orbit_model_kernel,
     rv_loglike_marginal_kernel,
     rv_shape_kernel,
@@ -48,21 +49,28 @@ from phasemod.fitting.result import CIRCULAR, JOINT_PHYSICAL, PHYSICAL, centre_c
 
 TWO_PI = 2.0 * np.pi
 
-__all__ = ["SAMPLED", "P", "A", "X", "Y", "PSI", "JIT", "TAU0", "GRAD", "ANGLES", "E_ZERO_LEVEL", "e_resolved",
+__all__ = ["SAMPLED", "P", "A", "X", "Y", "PSI", "JIT", "TAU0", "GRAD", "ESC", "ERROR_SCALE_RANGE", "ASINI_PRIORS",
+           "asini_knee", "check_asini_prior", "ANGLES", "E_ZERO_LEVEL", "e_resolved",
            "first_harmonic", "orbit_from_sampled", "sampled_from_orbit",
            "OrbitProblem", "JointProblem", "rv_k_factor"]
 
 #: Names of the full sampling vector and (P, A, ...) their indices of :class:`OrbitProblem` (see
 #: :mod:`phasemod.fitting.engine`): ``ln_amp1`` and ``psi1`` are the amplitude and phase of the delay
 #: curve's first harmonic (:func:`first_harmonic`), the best-measured numbers of any orbit.
-SAMPLED = ("ln_porb", "ln_amp1", "sqrt_e_cos_w", "sqrt_e_sin_w", "psi1", "jitter", "tau0", "gradient")
-P, A, X, Y, PSI, JIT, TAU0, GRAD = range(8)
+SAMPLED = ("ln_porb", "ln_amp1", "sqrt_e_cos_w", "sqrt_e_sin_w", "psi1", "jitter", "tau0", "gradient",
+           "ln_error_scale")
+P, A, X, Y, PSI, JIT, TAU0, GRAD, ESC = range(9)
+
+#: Prior range of the error scale k (uniform in ln k: scale-invariant, no preference for errors too large
+#: or too small): the delays' errors may be off by up to this factor either way.
+ERROR_SCALE_RANGE = (0.1, 10.0)
+_LN_K = tuple(float(v) for v in np.log(ERROR_SCALE_RANGE))
 
 #: Smallest proposal standard deviations of the sampled parameters (numerical safety only).
 _FLOOR = {"ln_porb": 1e-9, "ln_amp1": 1e-8, "sqrt_e_cos_w": 1e-5, "sqrt_e_sin_w": 1e-5, "psi1": 1e-5,
-          "jitter": 1e-4, "tau0": 1e-6, "gradient": 1e-9}
+          "jitter": 1e-4, "tau0": 1e-6, "gradient": 1e-9, "ln_error_scale": 1e-6}
 _JOINT_FLOOR = {"ln_porb": 1e-10, "ln_amp1": 1e-8, "ln_amp2": 1e-8, "sqrt_e_cos_w": 1e-6, "psi1": 1e-6,
-                "sqrt_e_sin_w": 1e-6, "jitter": 1e-5, "rv_jitter": 1e-5}
+                "sqrt_e_sin_w": 1e-6, "jitter": 1e-5, "rv_jitter": 1e-5, "ln_error_scale": 1e-6}
 
 
 #: Reported angles that a circular orbit does not define (varpi, and with it the time of periastron).
@@ -111,9 +119,41 @@ def _gate(names):
 
     Not the signed white-noise terms: the posterior of ``s`` is symmetric about
     0 (only s^2 enters), so chains may sit at +s or -s; |s| is checked instead
-    (a derived quantity).
+    (a derived quantity).  Not ln k either when a jitter is fitted beside it:
+    for errors of similar size the data fix ``k^2 sigma^2 + s^2``, not how it
+    splits into k and s, so the two wander along a ridge the orbit does not
+    feel; the noise level they make together (``noise_rms``, a derived
+    quantity) gates instead.
     """
-    return [k for k, n in enumerate(names) if n not in ("jitter", "rv_jitter")]
+    skip = {"jitter", "rv_jitter"} | ({"ln_error_scale"} if "jitter" in names else set())
+    return [k for k, n in enumerate(names) if n not in skip]
+
+
+#: Priors of a1 sin i / c (:class:`OrbitProblem`, :class:`JointProblem`).
+ASINI_PRIORS = ("uniform", "modified_jeffreys")
+
+
+def check_asini_prior(name):
+    """Raise ValueError unless ``name`` is one of :data:`ASINI_PRIORS`."""
+    if name not in ASINI_PRIORS:
+        raise ValueError(f"asini_prior must be one of {ASINI_PRIORS}, got {name!r}")
+
+
+def asini_knee(data: DelayData):
+    """Knee a0 [s] of the modified Jeffreys prior of a1 sin i / c: ``median(sigma) sqrt(2 / n)``.
+
+    The noise of a sinusoid's amplitude fitted to n delays of error sigma:
+    below it the delays cannot tell an orbit's size, and the prior is
+    uniform (finite mass near 0, where a log-uniform prior would put an
+    infinite mass on "no orbit"); above it log-uniform, which unlike a
+    uniform prior does not favour large orbits (Gregory 2005, RV amplitudes).
+    """
+    return float(np.median(data.tau_err) * np.sqrt(2.0 / max(data.n, 1)))
+
+
+def noise_rms(err, scale, jitter):
+    """rms delay error the likelihood uses, ``sqrt(k^2 <sigma^2> + s^2)`` [s], for arrays of k and s."""
+    return np.sqrt(scale**2 * np.mean(err**2) + jitter**2)
 
 
 def first_harmonic(e, varpi):
@@ -201,9 +241,11 @@ def _log_post_kernel(theta, free, template, t, tau, err, half, t_ref, bounds, ma
             full[free[j]] = theta[c, j]
         porb, x, y, jitter = np.exp(full[0]), full[2], full[3], full[5]
         e = x * x + y * y
-        if not (e < bounds[3] and bounds[0] <= porb <= bounds[1] and abs(jitter) <= bounds[4]):
+        if not (e < bounds[3] and bounds[0] <= porb <= bounds[1] and abs(jitter) <= bounds[4]
+                and bounds[5] <= full[8] <= bounds[6]):
             out[c] = -np.inf
             continue
+        scale = np.exp(full[8])  # uniform prior in ln k: no Jacobian
         # first-harmonic amplitude and phase -> a1 sin i / c and psi (unit Jacobian)
         varpi = np.arctan2(y, x)
         xi1, delta1 = _first_harmonic(e, varpi)
@@ -214,17 +256,20 @@ def _log_post_kernel(theta, free, template, t, tau, err, half, t_ref, bounds, ma
             out[c] = -np.inf
             continue
         tp = t_ref + (varpi - psi) / (2.0 * np.pi) * porb
-        # uniform priors in P and asini: the Jacobian of the log parameters is P * asini
+        # uniform prior in P and, in asini, uniform or modified Jeffreys 1 / (asini + a0): with the
+        # Jacobian of the log parameters, ln P + ln asini (- ln(asini + a0))
         log_jac = full[0] + ln_asini
+        if bounds[7] < 0.5:
+            log_jac -= np.log(asini + bounds[8])
         if marginal:
-            out[c] = log_jac + loglike_marginal_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp,
-                                                       jitter, use_gradient, work, lin)
+            out[c] = log_jac + loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi,
+                                                              tp, scale, jitter, use_gradient, work, lin)
             for k in range(5):
                 blobs[c, k] = lin[k]
         else:
             grad = full[7] if use_gradient else 0.0
-            out[c] = log_jac + loglike_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, full[6],
-                                              grad, jitter, work)
+            out[c] = log_jac + loglike_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp,
+                                                     full[6], grad, scale, jitter, work)
 
 
 @dataclass
@@ -251,6 +296,12 @@ class OrbitProblem:
         Reference time [d] of the reported phase and offset (default ``data.t_ref``).
     m1 : float, optional
         Primary mass [Msun] of ``m2_min``.
+    error_scale : bool, optional
+        Fit an error scale k (errors ``sqrt(k^2 sigma^2 + s^2)``, ln k uniform
+        on :data:`ERROR_SCALE_RANGE`).
+    asini_prior : {"uniform", "modified_jeffreys"}, optional
+        Prior of a1 sin i / c on (0, asini_max]: uniform, or ``1 / (asini + a0)``
+        (log-uniform above the knee a0 = :func:`asini_knee`, uniform below it).
     """
 
     data: DelayData
@@ -265,6 +316,8 @@ class OrbitProblem:
     porb_fixed: float | None
     t_report: float | None = None
     m1: float = np.nan
+    error_scale: bool = False
+    asini_prior: str = "uniform"
 
     physical_names = PHYSICAL
 
@@ -274,6 +327,8 @@ class OrbitProblem:
         free = [A, X, Y, PSI] if self.porb_fixed is not None else [P, A, X, Y, PSI]
         if self.jitter:
             free.append(JIT)
+        if self.error_scale:
+            free.append(ESC)
         if not self.marginal:
             free.append(TAU0)
             if self.gradient:
@@ -283,8 +338,12 @@ class OrbitProblem:
         self.gate = _gate(self.names)
         self.periodic = {self.names.index("psi1"): TWO_PI}
         self.floor = np.array([_FLOOR[n] for n in self.names])
-        self.bounds = np.array([self.porb_min, self.porb_max, self.asini_max, self.e_max, self.jitter_max])
-        self.template = np.zeros(8)
+        ln_k = np.log(ERROR_SCALE_RANGE) if self.error_scale else (0.0, 0.0)
+        check_asini_prior(self.asini_prior)
+        self.asini_knee = asini_knee(self.data)
+        self.bounds = np.array([self.porb_min, self.porb_max, self.asini_max, self.e_max, self.jitter_max, *ln_k,
+                                float(self.asini_prior == "uniform"), self.asini_knee])
+        self.template = np.zeros(len(SAMPLED))
         if self.porb_fixed is not None:
             self.template[P] = np.log(self.porb_fixed)
             # exp(log(P)) need not give P back to the last bit
@@ -301,7 +360,14 @@ class OrbitProblem:
             out.append("gradient")
         if self.jitter:
             out.append("jitter")
+        if self.error_scale:
+            out.append("error_scale")
         return out
+
+    @property
+    def nongating(self):
+        """Reported parameters whose R-hat and ESS are shown but do not gate (see :func:`_gate`)."""
+        return ("jitter", "error_scale") if self.jitter and self.error_scale else ()
 
     @property
     def limit_checks(self):
@@ -312,6 +378,8 @@ class OrbitProblem:
         out += [("asini", None, 0.98 * self.asini_max), ("e", None, self.e_max - 0.01)]
         if self.jitter:
             out.append(("jitter", None, 0.98 * self.jitter_max))
+        if self.error_scale:
+            out.append(("error_scale", ERROR_SCALE_RANGE[0] * 1.02, ERROR_SCALE_RANGE[1] / 1.02))
         return out
 
     @property
@@ -320,7 +388,7 @@ class OrbitProblem:
         return self.data.n - 7
 
     def full(self, theta):
-        """(n, k) sampled -> (n, 8) full vectors."""
+        """(n, k) sampled -> (n, len(SAMPLED)) full vectors."""
         theta = np.atleast_2d(theta)
         out = np.tile(self.template, (theta.shape[0], 1))
         out[:, self.free] = theta
@@ -339,17 +407,22 @@ class OrbitProblem:
     def derived(self, ch):
         """Reported functions of sampled chains (n_chains, n_steps, k) whose convergence counts too.
 
-        a1 sin i / c, e, f(M), P (if free), |jitter| (if fitted) always;
+        a1 sin i / c, e, f(M), P (if free), |jitter| and the error scale (if
+        fitted; when both are, their :func:`noise_rms` instead) always;
         varpi, phi_p and t_p only when :func:`e_resolved`.
         """
-        full = self.full(ch.reshape(-1, ch.shape[-1])).reshape(ch.shape[:2] + (8,))
+        full = self.full(ch.reshape(-1, ch.shape[-1])).reshape(ch.shape[:2] + (len(SAMPLED),))
         x, y = full[..., X], full[..., Y]
         porb, asini, e, varpi, psi = orbit_from_sampled(*(full[..., k] for k in (P, A, X, Y, PSI)))
         out = {"asini": asini, "e": e, "mass_function": orbit.mass_function(porb, asini)}
         if self.porb_fixed is None:
             out["porb"] = porb
-        if self.jitter:
+        if self.jitter and self.error_scale:
+            out["noise_rms"] = noise_rms(self.data.tau_err, np.exp(full[..., ESC]), full[..., JIT])
+        elif self.jitter:
             out["jitter"] = np.abs(full[..., JIT])
+        elif self.error_scale:
+            out["error_scale"] = np.exp(full[..., ESC])
         if e_resolved(x, y):  # the angles gate convergence only where a circular orbit is excluded
             phi_c = centre_circular((self.data.t_ref - self.t_report) / porb + (varpi - psi) / TWO_PI, 1.0)
             out.update(varpi=centre_circular(varpi, TWO_PI), phi_p=phi_c, t_p=self.t_report + phi_c * porb)
@@ -357,7 +430,7 @@ class OrbitProblem:
 
     def physical(self, res, rng):
         """Sampled chains -> (n_chains, n_steps, len(PHYSICAL)) reported parameters (phases about t_report)."""
-        full = self.full(res.flat()).reshape(res.chains.shape[:2] + (8,))
+        full = self.full(res.flat()).reshape(res.chains.shape[:2] + (len(SAMPLED),))
         porb, asini, e, varpi, psi = orbit_from_sampled(*(full[..., k] for k in (P, A, X, Y, PSI)))
         varpi = np.mod(varpi, TWO_PI)
         jit = full[..., JIT]
@@ -382,7 +455,8 @@ class OrbitProblem:
         fm = orbit.mass_function(porb, asini)
         k1 = orbit.semi_amplitude(porb, asini, e)
         m2 = orbit.min_companion_mass(fm, self.m1)
-        return np.stack([porb, asini, e, varpi, phi_p, t_p, tau0, grad, np.abs(jit), fm, k1, m2], axis=-1)
+        return np.stack([porb, asini, e, varpi, phi_p, t_p, tau0, grad, np.abs(jit), fm, k1, m2,
+                         np.exp(full[..., ESC])], axis=-1)
 
     def goodness(self, res, chains):
         """chi^2 with the formal errors at the best sample, and its degrees of freedom."""
@@ -411,7 +485,7 @@ class OrbitProblem:
 class JointProblem:
     """The posterior of delays of star 1 (and star 2) and RVs of one or both stars, sharing one orbit.
 
-    Full vector ``[ln P, ln amp1, sqrt(e) cos w, sqrt(e) sin w, psi1, (ln amp2), (jitter), (rv_jitter)]``
+    Full vector ``[ln P, ln amp1, sqrt(e) cos w, sqrt(e) sin w, psi1, (ln amp2), (jitter), (ln k), (rv_jitter)]``
     (the first harmonic's amplitude of each star and phase, as for :class:`OrbitProblem`;
     :meth:`to_physical` gives ``[ln P, ln a1, ..., psi, (ln a2), ...]`` with ``psi = varpi - 2 pi
     (t_p - t_ref) / P``, the vector :meth:`unpack` and :meth:`residuals` take);
@@ -439,18 +513,27 @@ class JointProblem:
         Reference time [d] of the reported phase (default ``t_ref``).
     m1 : float, optional
         Primary mass [Msun] of ``m2_min``.
+    error_scale : bool, optional
+        Fit one error scale k of the delays (both stars'): errors
+        ``sqrt(k^2 sigma^2 + s^2)``, ln k uniform on :data:`ERROR_SCALE_RANGE`.
     """
 
     physical_names = JOINT_PHYSICAL
 
     def __init__(self, d1, d2, rv, t_ref, bounds, jitter, rv_jitter, gradient, porb_fixed=None, t_report=None,
-                 m1=np.nan):
+                 m1=np.nan, error_scale=False, asini_prior="uniform"):
         self.d2, self.rv, self.t_ref = d2, rv, float(t_ref)
         self.d1 = d1
         self.t_report = self.t_ref if t_report is None else float(t_report)
         self.m1 = float(m1)
         self.two = d2 is not None or (rv is not None and rv.has_secondary)
         self.jitter = bool(jitter) and (d1 is not None or d2 is not None)
+        self.error_scale = bool(error_scale) and (d1 is not None or d2 is not None)
+        check_asini_prior(asini_prior)
+        self.asini_prior = asini_prior
+        # knees of the modified Jeffreys prior: from each star's delays (star 1's for an RV-only a2)
+        self.knees = (asini_knee(d1) if d1 is not None else 0.0,
+                      asini_knee(d2) if d2 is not None else (asini_knee(d1) if d1 is not None else 0.0))
         self.rv_jitter = bool(rv_jitter) and rv is not None
         self.gradient = bool(gradient)
         self.porb_fixed = porb_fixed
@@ -460,6 +543,8 @@ class JointProblem:
             names.append("ln_amp2")
         if self.jitter:
             names.append("jitter")
+        if self.error_scale:
+            names.append("ln_error_scale")
         if self.rv_jitter:
             names.append("rv_jitter")
         self.full_names = names
@@ -487,7 +572,12 @@ class JointProblem:
         return ["asini", "e", "varpi", "phi_p", "t_p", "mass_function", "k1"] + \
             (["porb"] if self.porb_fixed is None else []) + (["asini2", "q"] if self.two else []) + \
             (["gamma"] if self.rv is not None else []) + (["jitter"] if self.jitter else []) + \
-            (["rv_jitter"] if self.rv_jitter else [])
+            (["rv_jitter"] if self.rv_jitter else []) + (["error_scale"] if self.error_scale else [])
+
+    @property
+    def nongating(self):
+        """Reported parameters whose R-hat and ESS are shown but do not gate (as :attr:`OrbitProblem.nongating`)."""
+        return ("jitter", "error_scale") if self.jitter and self.error_scale else ()
 
     @property
     def limit_checks(self):
@@ -502,6 +592,8 @@ class JointProblem:
             out.append(("jitter", None, 0.98 * b[4]))
         if self.rv_jitter:
             out.append(("rv_jitter", None, 0.98 * b[5]))
+        if self.error_scale:
+            out.append(("error_scale", ERROR_SCALE_RANGE[0] * 1.02, ERROR_SCALE_RANGE[1] / 1.02))
         return out
 
     @property
@@ -541,6 +633,8 @@ class JointProblem:
             k += 1
         out["jitter"] = abs(x[k]) if self.jitter else 0.0
         k += int(self.jitter)
+        out["ln_error_scale"] = x[k] if self.error_scale else 0.0
+        k += int(self.error_scale)
         out["rv_jitter"] = abs(x[k]) if self.rv_jitter else 0.0
         return out
 
@@ -548,23 +642,30 @@ class JointProblem:
         p = self.unpack(x)
         b = self.bounds
         if not (b[0] <= p["porb"] <= b[1] and 0 < p["asini"] <= b[2] and p["asini2"] <= b[2] and p["e"] < b[3]
-                and p["jitter"] <= b[4] and p["rv_jitter"] <= b[5]):
+                and p["jitter"] <= b[4] and p["rv_jitter"] <= b[5]
+                and (not self.error_scale or _LN_K[0] <= p["ln_error_scale"] <= _LN_K[1])):
             return -np.inf
+        scale = np.exp(p["ln_error_scale"])  # uniform prior in ln k: no Jacobian
         porb, e, varpi, tp = p["porb"], p["e"], p["varpi"], p["tp"]
-        # uniform priors in P, asini (and asini2): Jacobians of the log parameters
+        # uniform priors in P, asini (and asini2), or modified Jeffreys in asini: Jacobians of the log parameters
         lp = (np.log(porb) if self.porb_fixed is None else 0.0) + np.log(p["asini"])
         if self.two:
             lp += np.log(p["asini2"])
+        if self.asini_prior == "modified_jeffreys" and self.knees[0] > 0:
+            lp -= np.log(p["asini"] + self.knees[0])
+            if self.two:
+                lp -= np.log(p["asini2"] + self.knees[1])
         lin = np.zeros(5)
         if self.d1 is not None:
             d = self.d1
-            lp += loglike_marginal_kernel(d.time, d.tau, d.tau_err, d.half_window, d.t_ref, porb, p["asini"], e,
-                                          varpi, tp, p["jitter"], self.gradient, self._w1, lin)
+            lp += loglike_marginal_scaled_kernel(d.time, d.tau, d.tau_err, d.half_window, d.t_ref, porb, p["asini"],
+                                                 e, varpi, tp, scale, p["jitter"], self.gradient, self._w1, lin)
             blob[:5] = lin
         if self.d2 is not None:
             d = self.d2
-            lp += loglike_marginal_kernel(d.time, d.tau, d.tau_err, d.half_window, d.t_ref, porb, p["asini2"], e,
-                                          varpi + np.pi, tp, p["jitter"], self.gradient, self._w2, lin)
+            lp += loglike_marginal_scaled_kernel(d.time, d.tau, d.tau_err, d.half_window, d.t_ref, porb,
+                                                 p["asini2"], e, varpi + np.pi, tp, scale, p["jitter"],
+                                                 self.gradient, self._w2, lin)
         if self.rv is not None:
             r, lin2 = self.rv, np.zeros(2)
             lp += rv_loglike_marginal_kernel(r.time, r.rv, r.rv_err, r.component, porb, p["asini"], p["asini2"],
@@ -643,9 +744,17 @@ class JointProblem:
         if self.two:
             out["asini2"], out["q"] = asini2, asini / asini2
         k = self.n_nonlinear
-        if self.jitter:
-            out["jitter"] = np.abs(full[..., k])
-            k += 1
+        jit = full[..., k] if self.jitter else 0.0
+        k += int(self.jitter)
+        scale = np.exp(full[..., k]) if self.error_scale else 1.0
+        k += int(self.error_scale)
+        if self.jitter and self.error_scale:
+            errs = np.concatenate([d.tau_err for d in (self.d1, self.d2) if d is not None])
+            out["noise_rms"] = noise_rms(errs, scale, jit)
+        elif self.jitter:
+            out["jitter"] = np.abs(jit)
+        elif self.error_scale:
+            out["error_scale"] = scale
         if self.rv_jitter:
             out["rv_jitter"] = np.abs(full[..., k])
         if e_resolved(full[..., 2], full[..., 3]):
@@ -662,6 +771,8 @@ class JointProblem:
         k = self.n_nonlinear
         jit = np.abs(full[:, k]) if self.jitter else np.zeros(n)
         k += int(self.jitter)
+        scale = np.exp(full[:, k]) if self.error_scale else np.ones(n)
+        k += int(self.error_scale)
         rvj = np.abs(full[:, k]) if self.rv_jitter else np.zeros(n)
         phi_c, t_p = self._phase(porb, varpi, psi)
         phi_p = np.mod(phi_c, 1.0)
@@ -681,7 +792,7 @@ class JointProblem:
         else:
             q = k2 = fm2 = varpi2 = m1s = m2s = np.full(n, np.nan)
         out = np.column_stack([porb, asini, e, varpi, phi_p, t_p, gamma, jit, rvj, fm, k1, m2, asini2, q, k2, fm2,
-                               varpi2, m1s, m2s])
+                               varpi2, m1s, m2s, scale])
         return out.reshape(res.chains.shape[:2] + (len(JOINT_PHYSICAL),))
 
     def chi2_parts(self, p):

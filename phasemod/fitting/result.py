@@ -47,16 +47,16 @@ ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
 
 #: Reported parameters of a delays-only fit, in the order of ``FitResult.chains``.
 PHYSICAL = ("porb", "asini", "e", "varpi", "phi_p", "t_p", "tau0", "gradient", "jitter",
-            "mass_function", "k1", "m2_min")
+            "mass_function", "k1", "m2_min", "error_scale")
 
 #: Parameters summarised with ``_err_minus`` / ``_err_plus`` in the catalogue row.
 SUMMARY_COLUMNS = ("porb", "asini", "e", "varpi", "phi_p", "t_p", "gradient", "tau0", "jitter",
-                   "mass_function", "k1", "m2_min")
+                   "mass_function", "k1", "m2_min", "error_scale")
 
 #: Reported parameters of a joint fit (RVs and/or two pulsators), in the order of its chains.
 JOINT_PHYSICAL = ("porb", "asini", "e", "varpi", "phi_p", "t_p", "gamma", "jitter", "rv_jitter",
                   "mass_function", "k1", "m2_min", "asini2", "q", "k2", "mass_function2", "varpi2",
-                  "m1_sin3i", "m2_sin3i")
+                  "m1_sin3i", "m2_sin3i", "error_scale")
 
 #: Catalogue columns a joint fit adds to :data:`SUMMARY_COLUMNS`.
 JOINT_SUMMARY_COLUMNS = ("gamma", "rv_jitter", "asini2", "q", "k2", "mass_function2", "varpi2",
@@ -145,7 +145,8 @@ class FitResult:
         ``<col>``, ``<col>_err_minus``, ``<col>_err_plus`` for every
         :data:`SUMMARY_COLUMNS` entry (units as DESIGN.md: porb [d], asini [s],
         varpi [rad], phi_p [0, 1), t_p [BJD - 2400000], gradient [s/d], tau0
-        [s], jitter [s], mass_function [Msun], k1 [km/s], m2_min [Msun]).
+        [s], jitter [s], mass_function [Msun], k1 [km/s], m2_min [Msun],
+        error_scale: the factor k of the delay errors, 1 when not fitted).
     t_ref : float
         Reference time [d] of phi_p and of the gradient term.
     chains : numpy.ndarray, shape (n_chains, n_steps, len(PHYSICAL))

@@ -40,6 +40,8 @@ from scipy import optimize
 from phasemod.fitting import pm2
 from phasemod.fitting.likelihood import DelayData, RVData, orbit_model_kernel
 from phasemod.fitting.problem import (
+    ERROR_SCALE_RANGE,
+    ESC,
     GRAD,
     JIT,
     PSI,
@@ -66,6 +68,7 @@ __all__ = [
     "grid_starts",
     "least_squares",
     "jitter_estimate",
+    "noise_start",
     "initial_orbit",
     "start_covariance",
     "orbit_start",
@@ -380,15 +383,34 @@ def initial_orbit(data: DelayData, prob: OrbitProblem, n_peaks=3):
                            "source": "shape"})
         if jac is not None and chi2 < best["chi2"] - 1e-6:
             best.update(q=q, chi2=chi2, jac=jac, porb=float(q[0]))
+    return noise_start(best, data, prob), candidates, peaks
+
+
+def noise_start(best, data: DelayData, prob: OrbitProblem):
+    """The start's noise terms at the least-squares orbit ``best`` (a dict with ``q``, ``jac``): updated in place.
+
+    With an error scale: ``k`` such that chi^2 = degrees of freedom (below
+    or above 1), the jitter at 0 and the curvature scaled by 1 / k; else the
+    jitter that makes chi^2 = dof (:func:`jitter_estimate`), with the orbit
+    refitted at the inflated errors.  Returns ``best``.
+    """
     n_par = 6 + int(prob.gradient) - int(prob.porb_fixed is not None)
     resid = data.tau - _q_model(best["q"], data, prob.e_max)
+    best["error_scale"] = 1.0
+    if prob.error_scale:  # the scale that makes chi^2 = dof (errors too large or too small alike)
+        lo, hi = ERROR_SCALE_RANGE
+        chi2_red = np.sum((resid / data.tau_err) ** 2) / max(resid.size - n_par, 1)
+        best["error_scale"] = float(np.clip(np.sqrt(chi2_red), 1.05 * lo, hi / 1.05))
+        best["jac"] = best["jac"] / best["error_scale"]  # the curvature with the scaled errors
+        best["jitter"] = 0.0  # on the ridge k^2 sigma^2 + s^2 = const: start at s = 0, the sampler explores it
+        return best
     best["jitter"] = jitter_estimate(resid, data.tau_err, n_par) if prob.jitter else 0.0
     if best["jitter"] > 0:  # refit with the inflated errors: a better centre and curvature
         err = np.sqrt(data.tau_err**2 + best["jitter"] ** 2)
         q, chi2, jac = least_squares(best["q"], data, prob, err)
         if jac is not None:
             best.update(q=q, jac=jac, porb=float(q[0]))
-    return best, candidates, peaks
+    return best
 
 
 def start_covariance(best, prob: OrbitProblem):
@@ -425,8 +447,11 @@ def start_covariance(best, prob: OrbitProblem):
                 cov[i, j] = cov_q[q_index[fi], q_index[fj]]
     if prob.jitter:
         i = list(prob.free).index(JIT)
-        sd = best["jitter"] / np.sqrt(2.0 * d.n) * 2.0 + 0.05 * np.median(d.tau_err)
+        sd = best["jitter"] / np.sqrt(2.0 * d.n) * 2.0 + 0.05 * np.median(d.tau_err) * best.get("error_scale", 1.0)
         cov[i, i] = sd**2
+    if prob.error_scale:  # ln k of n points: sd ~ 1 / sqrt(2 n)
+        i = list(prob.free).index(ESC)
+        cov[i, i] = 2.0 / d.n
     return cov
 
 
@@ -434,12 +459,14 @@ def orbit_start(best, prob: OrbitProblem, candidates, peaks):
     """:class:`Start` of an :class:`OrbitProblem` from :func:`initial_orbit`'s best solution."""
     q = best["q"]
     lnp, lna1, x, y, psi1 = sampled_from_orbit(q[0], max(q[1], 1e-6), q[2], q[3], q[4])
-    full0 = np.array([lnp, lna1, x, y, psi1, best["jitter"], q[5], q[6] if prob.gradient else 0.0])
+    full0 = np.array([lnp, lna1, x, y, psi1, best["jitter"], q[5], q[6] if prob.gradient else 0.0,
+                      np.log(best.get("error_scale", 1.0))])
     if prob.porb_fixed is not None:
         full0[P] = np.log(prob.porb_fixed)
     lsq_names = ("porb", "asini", "sqrt_e_cos_w", "sqrt_e_sin_w", "psi", "tau0", "gradient")
     info = {"pm2": best["pm2"], "least_squares": dict(zip(lsq_names, map(float, q))),
-            "chi2": best["chi2"], "jitter": best["jitter"], "peaks": peaks, "candidates": candidates}
+            "chi2": best["chi2"], "jitter": best["jitter"], "error_scale": best.get("error_scale", 1.0),
+            "peaks": peaks, "candidates": candidates}
     return Start(centre=full0[prob.free], cov=start_covariance(best, prob), chi2=best["chi2"],
                  porb=best["porb"], candidates=candidates, info=info)
 
@@ -638,11 +665,15 @@ def joint_start(prob: JointProblem, starts):
     n_nl = prob.n_nonlinear
     resid = prob.residuals(z)
     jit0 = rvj0 = 0.0
+    k0 = 1.0
     off = 0
     if d1 is not None or d2 is not None:
         nd = (d1.n if d1 is not None else 0) + (d2.n if d2 is not None else 0)
         errs = np.concatenate([d.tau_err for d in (d1, d2) if d is not None])
-        if prob.jitter:
+        if prob.error_scale:  # chi^2 = dof with scaled errors; the jitter starts at 0 (see initial_orbit)
+            lo_k, hi_k = ERROR_SCALE_RANGE
+            k0 = float(np.clip(np.sqrt(np.sum(resid[:nd] ** 2) / max(nd - 4, 1)), 1.05 * lo_k, hi_k / 1.05))
+        elif prob.jitter:
             jit0 = jitter_estimate(resid[:nd] * errs, errs, 4)
         off = nd
     if rv is not None and prob.rv_jitter:
@@ -658,7 +689,7 @@ def joint_start(prob: JointProblem, starts):
             jac[:, 0] = 0.0
     # marginal covariance of the nonlinear block, with a weak ridge
     jtj = jac.T @ jac + np.diag(np.full(z.size, 1e-10))
-    cov = np.linalg.pinv(jtj)[:n_nl, :n_nl].copy()
+    cov = np.linalg.pinv(jtj)[:n_nl, :n_nl].copy() * k0**2  # the curvature with the scaled errors
     if prob.porb_fixed is not None:
         cov[0, :] = cov[:, 0] = 0.0
     e_c = z[2] ** 2 + z[3] ** 2
@@ -683,7 +714,11 @@ def joint_start(prob: JointProblem, starts):
     k = n_nl
     if prob.jitter:
         centre.append(jit0)
-        big[k, k] = _jitter_sd(jit0, d1.n, d1.tau_err) ** 2
+        big[k, k] = _jitter_sd(jit0, d1.n, k0 * d1.tau_err) ** 2
+        k += 1
+    if prob.error_scale:
+        centre.append(np.log(k0))
+        big[k, k] = 2.0 / (d1.n if d1 is not None else 1)
         k += 1
     if prob.rv_jitter:
         centre.append(rvj0)

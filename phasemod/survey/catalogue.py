@@ -80,6 +80,7 @@ FITTED_UNITS = {
     "mass_function": ("Msun", "mass function f(m1, m2, sin i)"),
     "k1": ("km/s", "RV semi-amplitude of the pulsator"),
     "m2_min": ("Msun", "minimum companion mass (sin i = 1) for m1"),
+    "error_scale": ("", "factor k of the time-delay errors, sqrt(k^2 sigma^2 + jitter^2) (1 when not fitted)"),
 }
 CANDIDATE_COLUMNS = {"target": ("", "target id")}
 for _name, (_unit, _desc) in FITTED_UNITS.items():

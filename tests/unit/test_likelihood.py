@@ -109,6 +109,29 @@ def test_log_likelihood_is_the_gaussian_formula():
             np.sum((d.tau - model) ** 2 / var), rel=1e-12)
 
 
+@pytest.mark.parametrize("scale", [0.3, 2.5])
+def test_error_scale_multiplies_the_errors(scale):
+    """Variance (k sigma_i)^2 + s^2: the Gaussian formula, and the same as errors k sigma_i with the jitter."""
+    d = _data()
+    orb = (201.0, 190.0, 0.35, 4.9, TP + 3)
+    for jitter in (0.0, 6.0):
+        model = likelihood.time_delay_model(d.time, *orb, 4.0, 0.012, d.t_ref, 10.0)
+        var = (scale * d.tau_err) ** 2 + jitter**2
+        expected = -0.5 * np.sum((d.tau - model) ** 2 / var + np.log(2 * np.pi * var))
+        got = likelihood.log_likelihood(d, *orb, 4.0, 0.012, jitter, error_scale=scale)
+        assert got == pytest.approx(expected, rel=1e-12)
+        scaled = d.with_errors(scale * d.tau_err)
+        assert got == pytest.approx(likelihood.log_likelihood(scaled, *orb, 4.0, 0.012, jitter), rel=1e-12)
+        assert likelihood.log_likelihood_marginal(d, *orb, jitter=jitter, error_scale=scale) == pytest.approx(
+            likelihood.log_likelihood_marginal(scaled, *orb, jitter=jitter), rel=1e-12)
+        assert likelihood.chi2(d, *orb, 4.0, 0.012, jitter, error_scale=scale) == pytest.approx(
+            np.sum((d.tau - model) ** 2 / var), rel=1e-12)
+        m1, c1 = likelihood.linear_parameters(d, *orb, jitter=jitter, error_scale=scale)
+        m2, c2 = likelihood.linear_parameters(scaled, *orb, jitter=jitter)
+        np.testing.assert_allclose(m1, m2, rtol=1e-10)
+        np.testing.assert_allclose(c1, c2, rtol=1e-10)
+
+
 @pytest.mark.parametrize("jitter", [0.0, 5.0])
 def test_marginal_likelihood_equals_brute_force_integral(jitter):
     """ln int int L dtau0 dgradient, by a 2-D quadrature around the peak."""
