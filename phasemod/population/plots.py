@@ -65,13 +65,14 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
         for x, n in zip(mid, table["n_detected"]):
             ax.annotate(f"{n}", (float(x), 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=7, color="0.3")
         ax.set_xscale("log")
-        ax.set_ylim(bottom=0)
+        top = np.nanmax(np.r_[table["fraction"] + table["fraction_err_plus"], table["fraction_upper95"], 0.05])
+        ax.set_ylim(0, 1.45 * top)  # room for the legend
     else:
         _note(ax, "no bins")
     if axis == "m2":
         ax.axvspan(*BROWN_DWARF, color="0.9", zorder=0, label="brown dwarfs")
         ax.set_xlabel("companion mass m2 [Msun] (isotropic inclinations)")
-        span = f"P = {lo.iloc[0]:g}-{hi.iloc[0]:g} d" if len(table) else ""
+        span = f"P = {table['porb_lo'].iloc[0]:g}-{table['porb_hi'].iloc[0]:g} d" if len(table) else ""
         ax.set_title(f"binary fraction against companion mass ({span})", fontsize=10)
     else:
         ax.set_xlabel("orbital period [d]")
@@ -86,7 +87,7 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
             ax2.fill_between(c[axis], c["completeness_p16"], c["completeness_p84"], color="C3", alpha=0.1, lw=0)
             ax2.set_ylim(0, 1.05)
             ax2.set_ylabel("completeness (mean, 16-84% of targets)", color="C3", fontsize=8)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", ncol=2, framealpha=0.8)
     fig.tight_layout()
     return _save(fig, path)
 

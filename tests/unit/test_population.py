@@ -249,3 +249,51 @@ def test_crossmatch_tabulates_found_missed_new_and_agreement(tmp_path):
         bad = tmp_path / "bad.csv"
         pd.DataFrame({"P": [1.0]}).to_csv(bad, index=False)
         cm.read_published(bad)
+
+
+def test_the_report_pages_show_the_status_counts_the_fraction_and_every_candidate(tmp_path):
+    from html.parser import HTMLParser
+
+    from phasemod.population.html import candidates_page, summary_page
+
+    s = synthetic_survey(120, 0.5, seed=4, n_unsearched=3)
+    out = population_tables(s.targets, s.candidates, s.completeness, s.limits, FAST)
+    summary_page(out["summary"][0], out["fraction_period"][0], out["fraction_mass"][0], tmp_path / "s.html")
+    candidates_page(out["systems"][0], tmp_path / "c.html")
+
+    class Tables(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.tables, self.cell, self.text = {}, None, []
+
+        def handle_starttag(self, tag, attrs):
+            attrs = dict(attrs)
+            if tag == "table":
+                self.current = self.tables.setdefault(attrs.get("id", ""), [])
+            elif tag == "tr":
+                self.current.append([])
+            elif tag in ("td", "th"):
+                self.cell = []
+
+        def handle_endtag(self, tag):
+            if tag in ("td", "th"):
+                self.current[-1].append("".join(self.cell))
+                self.cell = None
+
+        def handle_data(self, data):
+            (self.cell if self.cell is not None else self.text).append(data)
+
+    page = Tables()
+    page.feed((tmp_path / "s.html").read_text())
+    status = {r[0]: int(r[1]) for r in page.tables["status"][1:]}
+    n_binary = int((s.targets["status"] == "binary").sum())
+    assert status == {"targets": 123, "binary": n_binary, "long_period_candidate": 0, "not_detected": 120 - n_binary,
+                      "unsuitable": 3, "failed": 0}
+    total = out["summary"][0].set_index("item").loc["total_fraction", "value"]
+    assert f"{total:.3f}" in "".join(page.text)
+    assert len(page.tables["fraction_period"]) == 6 and len(page.tables["fraction_mass"]) == 6
+    cands = Tables()
+    cands.feed((tmp_path / "c.html").read_text())
+    rows = cands.tables["candidates"]
+    assert rows[0][0] == "target" and sorted(r[0] for r in rows[1:]) == sorted(s.candidates["target"])
+    assert 'class="sortable"' in (tmp_path / "c.html").read_text()
