@@ -208,6 +208,26 @@ def adaptive_time_delays(
     delays = measure(segment_length)
     info = {"segment_length": float(segment_length), "segment_reason": "", "period_estimate": np.nan,
             "period_snr": np.nan, "modes_left_out": [], "partners_fitted": delays.attrs.get("partners_fitted", [])}
+    n_configured = int((delays["mode"] == "mean").sum())
+    if auto_segment and n_configured < min_segments:
+        # Short data (a few TESS sectors, 27 d each): halve the segments (not below ``floor``) until there
+        # are min_segments of them, keeping the strongest modes they resolve; the search below then starts
+        # from that length.
+        length = float(segment_length)
+        while length / 2.0 >= floor:
+            length /= 2.0
+            subset = resolved_modes(freqs, amps, length) if amplitudes is not None else None
+            trial = measure(length, subset)
+            if (trial["mode"] == "mean").sum() >= min_segments:
+                left_out = [] if subset is None else [int(k) for k in np.setdiff1d(np.arange(freqs.size), subset)]
+                delays, segment_length = trial, length
+                info.update(segment_length=length, modes_left_out=left_out,
+                            partners_fitted=trial.attrs.get("partners_fitted", []),
+                            segment_reason=(f"short data: {n_configured} segments of the configured length, fewer "
+                                            f"than {min_segments}; segments shortened to {length:.3g} d"
+                                            + (f", leaving out {len(left_out)} mode(s) they do not resolve"
+                                               if left_out else "")))
+                break
     if not auto_segment or (delays["mode"] == "mean").sum() < min_segments:
         return delays, info
     span = time[-1] - time[0]

@@ -18,6 +18,8 @@ from phasemod.io.canonical import make_lightcurve
 from phasemod.photometry.cadence import fastest_cadence, piece_cadences
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.photometry.frequencies import extract_frequencies
+from phasemod.simulate.tess import simulate_tess_star
+from phasemod.timedelays.hound import star_time_delays
 from phasemod.timedelays.segments import make_segments
 from phasemod.io.tess_fits import DEFAULT_TESS_BITMASK, TESS_NAMED_BITMASKS, read_tess_fits, sector_table
 from phasemod.simulate.timestamps import (
@@ -299,3 +301,21 @@ def test_each_cadence_filtered_on_its_own_grid_and_its_own_nyquist():
     assert found["ffi"]["alias_ambiguous"] and not found["mixed"]["alias_ambiguous"]
     assert not found["2min"]["alias_ambiguous"]
     assert segments["mixed"] == segments["ffi"] == segments["2min"] >= 24
+
+
+def test_two_sectors_get_shorter_segments_and_the_injected_delays():
+    """A 2-sector TESS binary: 10-d segments give 5, so the segments are halved until there are enough,
+    and the delays follow the injected orbit."""
+    orbit = dict(porb=10.0, asini=150.0, e=0.1, varpi=1.0, phi_p=0.3)
+    lc, truth = simulate_tess_star({**orbit, "n_modes": 6, "noise_mmag": 0.3}, "40-41", 600.0, seed=2, target="s2")
+    modes, delays, info = star_time_delays(lc["time"], lc["flux"])
+    mean = delays[delays["mode"] == "mean"]
+    assert info["segment_length"] < 10.0 and info["segment_reason"].startswith("short")
+    assert len(mean) >= 10
+    # the injected delay averaged over each segment, against the measured one (zero points removed)
+    tau = truth["tau1"]
+    t = lc["time"].to_numpy()
+    want = np.array([tau[(t >= a) & (t < b)].mean() for a, b in zip(mean["segment_start"], mean["segment_end"])])
+    got = mean["tau"].to_numpy()
+    slope = np.polyfit(want - want.mean(), got - got.mean(), 1)[0]
+    assert slope == pytest.approx(1.0, abs=0.15)
