@@ -1,12 +1,16 @@
 """Population statistics on synthetic surveys with known answers (issue 19; no light curves).
 
-    python benchmarks/bench_population.py [n_targets] [n_seeds]
+    python benchmarks/bench_population.py [n_targets] [n_seeds] [truth_m2_prior]
 
 1. One survey of ``n_targets`` (default 2000) stars, binary fraction 0.5, log-uniform P over
    10-3000 d and m2 over 0.0125-2 Msun, isotropic inclinations, a known completeness per star
    (phasemod.population.synthetic): each bin's corrected fraction against the truth, in sigma.
 2. Coverage: the same 300 stars with their companions redrawn ``n_seeds`` times (default 200):
    how often each bin's 68 per cent interval holds the truth.
+
+``truth_m2_prior`` (``log_uniform``, the default, or ``uniform``) is the distribution the companions'
+masses are drawn from; the analysis always assumes the default ``population.m2_prior`` (log-uniform),
+so ``uniform`` measures what a wrong m2 prior costs.
 """
 
 import sys
@@ -27,11 +31,12 @@ def z_of(frame, survey):
     return (frame["fraction"].to_numpy() - truth) / err, truth
 
 
-def main(n_targets=2000, n_seeds=200):
+def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
     t0 = time.time()
-    s = synthetic_survey(n_targets, 0.5, seed=1, pb2_fraction=0.1)
+    s = synthetic_survey(n_targets, 0.5, seed=1, pb2_fraction=0.1, m2_prior=truth_prior)
     out = population_tables(s.targets, s.candidates, s.completeness, s.limits, seed=1)
-    print(f"## {n_targets} synthetic stars, {len(s.candidates)} detected; statistics in {time.time() - t0:.1f} s\n")
+    print(f"## {n_targets} synthetic stars (m2 {truth_prior}), {len(s.candidates)} detected; "
+          f"statistics in {time.time() - t0:.1f} s\n")
     print("| axis | bin | n detected | mean completeness | fraction | truth | (fraction - truth) / sigma |")
     print("|---|---|---|---|---|---|---|")
     for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
@@ -47,14 +52,14 @@ def main(n_targets=2000, n_seeds=200):
 
     t0 = time.time()
     cfg = PopulationConfig.from_any({"n_sub": 4, "n_cosi": 12})
-    base = synthetic_survey(300, 0.5, seed=0, layout_seed=7)
+    base = synthetic_survey(300, 0.5, seed=0, layout_seed=7, m2_prior=truth_prior)
     smp0 = sample(base.targets, base.candidates, base.completeness, base.limits, cfg)
     cms = {"porb": completeness_matrix(smp0, period_cells(cfg), cfg.n_cosi),
            "m2": completeness_matrix(smp0, mass_cells(cfg), cfg.n_cosi)}
     inside = {"porb": [], "m2": []}
     inside2 = {"porb": [], "m2": []}
     for seed in range(n_seeds):
-        s = synthetic_survey(300, 0.5, seed=seed, layout_seed=7)
+        s = synthetic_survey(300, 0.5, seed=seed, layout_seed=7, m2_prior=truth_prior)
         smp = Sample(smp0.targets, smp0.m1, smp0.functions, s.candidates, set(s.candidates["target"]), 0)
         d, _ = pdraws.draw_catalogue(smp.candidates, {}, 40, seed, prior=cfg.m2_prior, support=(0.0125, 2.0))
         med = d.groupby("target")[["porb", "m2"]].median().reset_index()
@@ -69,4 +74,4 @@ def main(n_targets=2000, n_seeds=200):
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])

@@ -12,6 +12,8 @@ rule population:
         completeness=f"{RESULTS}/catalogue/completeness.parquet",
         detection_limits=f"{RESULTS}/catalogue/detection_limits.parquet",
         chains=expand(f"{RESULTS}/chains/{{batch}}", batch=BATCHES),
+        vetting=expand(f"{RESULTS}/figures/vetting/{{batch}}", batch=BATCHES),
+        orbits=expand(f"{RESULTS}/figures/orbits/{{batch}}", batch=BATCHES),
     output:
         tables=[f"{RESULTS}/population/{name}.parquet" for name in POPULATION_TABLES],
         figures=[
@@ -31,6 +33,13 @@ rule population:
             f"{RESULTS}/population/candidates.html",
             caption="../report/population_candidates.rst",
             category="Survey summary",
+        ),
+        # one page per candidate: catalogue row, vetting and orbit figures, corner plot
+        pages=report(
+            directory(f"{RESULTS}/population/candidates"),
+            patterns=["{name}.html"],
+            caption="../report/population_candidate.rst",
+            category="Candidates",
         ),
     log:
         f"{RESULTS}/logs/population.log",

@@ -11,8 +11,9 @@ setup_logging(sm.log[0])
 tables = run_population(
     {name: sm.input[name] for name in ("targets", "candidates", "completeness", "detection_limits")},
     sm.params.tables, sm.params.figures,
-    {"summary": sm.output.summary_page, "candidates": sm.output.candidates_page},
-    sm.params.config, provenance(sm.params.config, stage="population"), chains_dirs=sm.input.chains)
+    {"summary": sm.output.summary_page, "candidates": sm.output.candidates_page, "per_candidate": sm.output.pages},
+    sm.params.config, provenance(sm.params.config, stage="population"), chains_dirs=sm.input.chains,
+    vetting_dirs=sm.input.vetting, orbit_dirs=sm.input.orbits)
 summary = tables["summary"][0].set_index("item")["value"]
 logging.info("population: %d candidates counted; binary fraction %.3f -%.3f +%.3f", summary["candidates_counted"],
              summary["total_fraction"], summary["total_fraction_err_minus"], summary["total_fraction_err_plus"])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from phasemod.population.candidate_pages import candidate_pages
 from phasemod.population.draws import chain_files
 from phasemod.population.html import candidates_page, summary_page
 from phasemod.population.plots import population_figures
@@ -19,7 +20,7 @@ FIGURE_NAMES = ("fraction_period", "fraction_mass", "ep_diagram", "mass_function
 
 
 def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config: dict, provenance: dict,
-                   chains_dirs=()) -> dict:
+                   chains_dirs=(), vetting_dirs=(), orbit_dirs=()) -> dict:
     """Read a survey's catalogues and write its population tables, figures and pages.
 
     Parameters
@@ -29,13 +30,17 @@ def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config
     tables_dir, figures_dir : path
         Folders of the tables (``{name}.parquet``) and figures (``{name}.png``).
     pages : dict
-        Paths of the ``summary`` and ``candidates`` HTML pages.
+        Paths of the ``summary`` and ``candidates`` HTML pages, and optionally
+        ``per_candidate``: the folder of one page per candidate
+        (:func:`phasemod.population.candidate_pages.candidate_pages`).
     config : dict
         The survey settings (``population``, ``seed`` and ``m1`` are used).
     provenance : dict
         Stored in every table.
     chains_dirs : iterable of path
         Folders with the fits' chain files.
+    vetting_dirs, orbit_dirs : iterable of path
+        Folders of the survey's vetting and orbit figures (for the per-candidate pages).
 
     Returns
     -------
@@ -52,4 +57,7 @@ def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config
     population_figures(tables, figures_dir)
     summary_page(tables["summary"][0], tables["fraction_period"][0], tables["fraction_mass"][0], pages["summary"])
     candidates_page(tables["systems"][0], pages["candidates"])
+    if pages.get("per_candidate"):
+        candidate_pages(frames["candidates"], tables["systems"][0], tables["draws"], pages["per_candidate"],
+                        vetting_dirs, orbit_dirs)
     return tables

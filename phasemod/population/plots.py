@@ -50,8 +50,10 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
     ax = fig.add_subplot(111)
     lo, hi = (table["porb_lo"], table["porb_hi"]) if axis == "porb" else (table["m2_lo"], table["m2_hi"])
     if len(table):
+        lo, hi = lo.to_numpy(float), hi.to_numpy(float)
         mid = np.sqrt(lo * hi)
-        found = table["n_detected_mean"] > 0
+        found = (table["n_detected_mean"] > 0).to_numpy()
+        table = table.reset_index(drop=True)
         ax.errorbar(mid[found], table["fraction"][found],
                     yerr=[table["fraction_err_minus"][found], table["fraction_err_plus"][found]],
                     xerr=[(mid - lo)[found], (hi - mid)[found]], fmt="o", color="C0", capsize=2,
@@ -60,7 +62,7 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
             ax.errorbar(mid[~found], table["fraction_upper95"][~found], xerr=[(mid - lo)[~found], (hi - mid)[~found]],
                         yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1), uplims=True, fmt="none",
                         color="C0", label="none found: 95% upper bound")
-        ax.step(np.r_[lo.to_numpy(), hi.iloc[-1]], np.r_[table["fraction_raw"].to_numpy(), table["fraction_raw"].iloc[-1]],
+        ax.step(np.r_[lo, hi[-1]], np.r_[table["fraction_raw"].to_numpy(), table["fraction_raw"].iloc[-1]],
                 where="post", color="0.5", lw=1, label="detected / searched (raw)")
         for x, n in zip(mid, table["n_detected"]):
             ax.annotate(f"{n}", (float(x), 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=7, color="0.3")

@@ -297,3 +297,34 @@ def test_the_report_pages_show_the_status_counts_the_fraction_and_every_candidat
     rows = cands.tables["candidates"]
     assert rows[0][0] == "target" and sorted(r[0] for r in rows[1:]) == sorted(s.candidates["target"])
     assert 'class="sortable"' in (tmp_path / "c.html").read_text()
+
+
+@pytest.mark.parametrize("fraction", [0.6, 0.0])
+def test_run_population_writes_every_output_also_without_candidates(tmp_path, fraction):
+    from phasemod.population.outputs import FIGURE_NAMES, TABLE_NAMES, run_population
+    from phasemod.tables import read_table, write_table
+
+    s = synthetic_survey(12, fraction, seed=8, n_unsearched=1)
+    cat = {}
+    for name, frame in (("targets", s.targets), ("candidates", s.candidates), ("completeness", s.completeness),
+                        ("detection_limits", s.limits)):
+        cat[name] = write_table(frame, tmp_path / "catalogue" / f"{name}.parquet")
+    vet = tmp_path / "vetting" / "0000"
+    vet.mkdir(parents=True)
+    first = s.candidates["target"].iloc[0] if len(s.candidates) else None
+    if first:
+        (vet / f"{first}_vetting.png").write_bytes(b"\x89PNG fake")
+    pages = {"summary": tmp_path / "s.html", "candidates": tmp_path / "c.html", "per_candidate": tmp_path / "pages"}
+    run_population(cat, tmp_path / "pop", tmp_path / "fig", pages, {"population": FAST, "seed": 1}, {"stage": "t"},
+                   chains_dirs=[tmp_path / "no_chains"], vetting_dirs=[vet], orbit_dirs=[tmp_path / "none"])
+    for name in TABLE_NAMES:
+        frame = read_table(tmp_path / "pop" / f"{name}.parquet")
+        assert frame.attrs["provenance"] == {"stage": "t"}
+    for name in FIGURE_NAMES:
+        assert (tmp_path / "fig" / f"{name}.png").stat().st_size > 1000
+    written = sorted(p.name for p in (tmp_path / "pages").glob("*.html"))
+    assert written == sorted(f"{t}.html" for t in s.candidates["target"])
+    if first:
+        text = (tmp_path / "pages" / f"{first}.html").read_text()
+        assert text.count("<img") == 2 and "orbit fit: delays against time and phase: no figure" in text
+        assert (tmp_path / "pages" / f"{first}_posterior.png").exists()
