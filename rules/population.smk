@@ -1,8 +1,21 @@
 # Population statistics of the survey (issue 19): completeness-corrected binary
 # fractions against period and companion mass, the e-P diagram, f(M) and q
 # distributions, as tables, figures and report pages (phasemod.population).
-POPULATION_TABLES = ["fraction_period", "fraction_mass", "survey_completeness", "systems", "histograms", "summary"]
-POPULATION_FIGURES = ["fraction_period", "fraction_mass", "ep_diagram", "mass_function", "mass_ratio"]
+POPULATION_TABLES = [
+    "fraction_period",
+    "fraction_mass",
+    "survey_completeness",
+    "systems",
+    "histograms",
+    "summary",
+]
+POPULATION_FIGURES = [
+    "fraction_period",
+    "fraction_mass",
+    "ep_diagram",
+    "mass_function",
+    "mass_ratio",
+]
 
 
 rule population:
@@ -47,7 +60,5 @@ rule population:
         f"{RESULTS}/benchmarks/population.tsv"
     params:
         config=config,
-        tables=f"{RESULTS}/population",
-        figures=f"{RESULTS}/figures/population",
     script:
         "../scripts/population.py"

@@ -1,6 +1,7 @@
 """Workflow wrapper: completeness-corrected population statistics of the survey (phasemod.population)."""
 
 import logging
+from pathlib import Path
 
 from phasemod.population.outputs import run_population
 from phasemod.provenance import provenance
@@ -10,7 +11,7 @@ sm = snakemake  # noqa: F821 - injected by Snakemake
 setup_logging(sm.log[0])
 tables = run_population(
     {name: sm.input[name] for name in ("targets", "candidates", "completeness", "detection_limits")},
-    sm.params.tables, sm.params.figures,
+    Path(sm.output.tables[0]).parent, Path(sm.output.figures[0]).parent,
     {"summary": sm.output.summary_page, "candidates": sm.output.candidates_page, "per_candidate": sm.output.pages},
     sm.params.config, provenance(sm.params.config, stage="population"), chains_dirs=sm.input.chains,
     vetting_dirs=sm.input.vetting, orbit_dirs=sm.input.orbits)

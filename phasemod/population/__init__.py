@@ -10,7 +10,10 @@ Modules, in the order the statistics are built:
 * :mod:`~phasemod.population.fraction`: the binary fraction of a bin as a posterior;
 * :mod:`~phasemod.population.statistics`: every table of the ``population`` rule;
 * :mod:`~phasemod.population.columns`: their column metadata;
-* :mod:`~phasemod.population.plots`, :mod:`~phasemod.population.html`: figures and report pages;
+* :mod:`~phasemod.population.plots`, :mod:`~phasemod.population.html`,
+  :mod:`~phasemod.population.candidate_pages`: figures, the summary and candidate-table pages, one page
+  per candidate;
+* :mod:`~phasemod.population.outputs`: everything the ``population`` rule writes;
 * :mod:`~phasemod.population.synthetic`: synthetic catalogues with known answers (tests, benchmarks);
 * :mod:`~phasemod.population.crossmatch`: our catalogue against a published one, by KIC.
 """
