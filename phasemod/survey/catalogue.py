@@ -144,6 +144,7 @@ TIMEDELAY_COLUMNS = {
     "segment_end": ("d", "segment end, BJD - 2400000"),
     "tau": ("s", "time delay (> 0: light arrives late)"),
     "tau_err": ("s", "1-sigma error"),
+    "instrument": ("", "kepler or tess: the mission of the segment (Kepler + TESS stars only, else empty)"),
 }
 
 

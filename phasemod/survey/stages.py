@@ -33,6 +33,7 @@ from phasemod.survey.catalogue import TargetRows
 from phasemod.survey.sources import RV_COLUMNS, load_target
 from phasemod.survey.targets import check_target_id
 from phasemod.timedelays.hound import NoModes, find_modes, target_time_delays
+from phasemod.timedelays.joint import is_kepler_and_tess, tess_delays_against_kepler
 
 
 class TooLarge(ValueError):
@@ -164,6 +165,8 @@ def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: d
 
     def one(target):
         lc = _check_size(lc_rows(target), config)
+        if is_kepler_and_tess(lc):  # Kepler + TESS: the modes come from Kepler (phasemod.timedelays.joint)
+            lc = lc[lc["sector"] < 0]
         try:
             return find_modes(lc["time"], lc["flux"], config["frequencies"], config["timedelays"]["segment_length"])
         except NoModes as exc:
@@ -171,6 +174,24 @@ def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: d
 
     results, status = run_stage(status["target"], "frequencies", one, upstream=status)
     return _stack(results), status
+
+
+def _kepler_and_tess_delays(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
+    """Delays of a Kepler + TESS light curve: Kepler's as for a Kepler star, TESS's against Kepler's modes.
+
+    If no mode's cycle count is safe across the gap, the Kepler delays alone (the reason says so).
+    """
+    kepler = (lc["sector"] < 0).to_numpy()
+    delays, info = target_time_delays(lc["time"].to_numpy()[kepler], lc["flux"].to_numpy()[kepler], modes, opts)
+    try:
+        joint, _, extra = tess_delays_against_kepler(lc["time"], lc["flux"], lc["sector"], modes, delays, info, opts)
+    except ValueError as exc:
+        info["segment_reason"] = f"{info['segment_reason']}; Kepler + TESS: TESS not used ({exc})".lstrip("; ")
+        return delays.assign(instrument="kepler"), info
+    note = (f"Kepler + TESS: {extra['n_modes_tess']} mode(s) across the gap, cycle count "
+            f"{'unambiguous' if extra['cycle_count_unambiguous'] else 'AMBIGUOUS'} (margin {extra['cycle_margin']:.3g})")
+    extra["segment_reason"] = f"{info['segment_reason']}; {note}".lstrip("; ")
+    return joint, extra
 
 
 def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.DataFrame, config: dict):
@@ -182,7 +203,10 @@ def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.
 
     def one(target):
         lc = _check_size(lc_rows(target), config)
-        delays, info = target_time_delays(lc["time"], lc["flux"], mode_rows(target), opts)
+        if is_kepler_and_tess(lc):
+            delays, info = _kepler_and_tess_delays(lc, mode_rows(target), opts)
+        else:
+            delays, info = target_time_delays(lc["time"], lc["flux"], mode_rows(target), opts)
         n_seg = int((delays["mode"] == "mean").sum())
         if n_seg < opts["min_segments"]:
             raise Unsuitable(f"only {n_seg} segments with data (need {opts['min_segments']})")

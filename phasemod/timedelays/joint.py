@@ -36,7 +36,15 @@ from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.timedelays.hound import find_modes, target_time_delays
 from phasemod.timedelays.segments import measure_time_delays, weighted_mean_delay
 
-__all__ = ["joint_time_delays", "cycle_shifts"]
+__all__ = ["joint_time_delays", "tess_delays_against_kepler", "is_kepler_and_tess", "cycle_shifts"]
+
+
+def is_kepler_and_tess(lc) -> bool:
+    """True for a light curve with Kepler points (``sector`` -1) and TESS points (``sector`` >= 1)."""
+    if "sector" not in lc:
+        return False
+    sector = np.asarray(lc["sector"], dtype=float)
+    return bool((sector < 0).any() and (sector >= 1).any())
 
 
 def cycle_shifts(tau, tau_err, freqs, max_shift: int = 6):
@@ -128,6 +136,24 @@ def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 
     tk, fk = time[kepler], hp[kepler]
     modes = find_modes(tk, fk, cfg["frequencies"], td["segment_length"])
     kdelays, info = target_time_delays(tk, fk, modes, td)
+    return tess_delays_against_kepler(time, hp, sector, modes, kdelays, info, td, max_cycle_error, min_margin,
+                                      tess_segment_length)
+
+
+def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, timedelays: dict,
+                               max_cycle_error: float = 0.1, min_margin: float = 10.0,
+                               tess_segment_length: float | None = None):
+    """Steps 2-4 of :func:`joint_time_delays`, from Kepler's modes and delays already measured.
+
+    ``flux`` is high-passed; ``modes``, ``kepler_delays`` and ``info`` are what
+    :func:`~phasemod.timedelays.hound.find_modes` and
+    :func:`~phasemod.timedelays.hound.target_time_delays` gave for the Kepler points.
+    Returns as :func:`joint_time_delays`.
+    """
+    time, hp, sector = np.asarray(time, dtype=float), np.asarray(flux, dtype=float), np.asarray(sector, dtype=float)
+    kepler = sector < 0
+    td = timedelays
+    kdelays = kepler_delays
     t_ref = float(modes["t_ref"].iloc[0])
     used = modes[modes["use"]].reset_index()
     left_out = set(info.get("modes_left_out", []))

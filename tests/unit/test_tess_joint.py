@@ -68,3 +68,25 @@ def test_a_short_kepler_baseline_cannot_count_cycles_across_the_gap():
     lc, _ = simulate_tess_star(spec, "40;41", 600.0, with_kepler=True, seed=4, target="short")
     with pytest.raises(ValueError, match="precise enough to count cycles"):
         joint_time_delays(lc["time"], lc["flux"], lc["sector"])
+
+
+def test_the_survey_stages_use_kepler_modes_and_joint_delays():
+    """A kepler+tess simulate row through the survey's ingest, filter, frequencies and timedelays stages."""
+    import pandas as pd
+
+    from phasemod.survey import stages
+
+    row = {"target": "jointhare", "source": "simulate", **{k: str(v) for k, v in ORBIT.items()}, "n_modes": "8",
+           "noise_mmag": "0.3", "sectors": KEPLER_FIELD_SECTORS, "tess_cadence": "ffi", "mission": "kepler+tess",
+           "quarters": "0-17"}
+    config = {}
+    lcs, _, _, status = stages.ingest_batch(pd.DataFrame([row]), config)
+    assert set(lcs["sector"]) >= {-1, 14, 55}
+    lcs, status = stages.filter_batch(lcs, status, config)
+    modes, status = stages.frequencies_batch(lcs, status, config)
+    delays, infos, status = stages.timedelays_batch(lcs, modes, status, config)
+    assert (status["status"] != "failed").all(), status.to_dict("records")
+    assert set(delays["instrument"]) == {"kepler", "tess"}
+    assert "Kepler + TESS" in infos["segment_reason"].iloc[0] and "unambiguous" in infos["segment_reason"].iloc[0]
+    # the frequencies are Kepler's: as precise as four years allow, not one fringe of a 10-yr window
+    assert (modes.loc[modes["use"], "frequency_err"] < 1e-5).all()
