@@ -141,6 +141,10 @@ def test_rerun_with_same_config_does_nothing_and_a_fresh_run_is_identical(survey
         assert {k: v for k, v in pa["config"].items() if k != "results"} == {
             k: v for k, v in pb["config"].items() if k != "results"
         }
+    # and the population statistics drawn from them (seeded posterior draws, rule population)
+    for path in sorted((results / "population").glob("*.parquet")):
+        pd.testing.assert_frame_equal(read_table(path), read_table(fresh / "population" / path.name), check_exact=True,
+                                      obj=f"population/{path.name}")
 
 
 def test_bad_config_value_is_a_clear_error(survey, tmp_path):
@@ -224,7 +228,7 @@ def test_changing_a_science_parameter_reruns_only_what_depends_on_it(survey, tmp
     extra.write_text("detect:\n  snr_threshold: 5.0\n")
     proc = run_workflow(targets, results, "-n", "--configfile", str(extra))
     jobs = set(re.findall(r"^(?:local)?rule (\w+):", proc.stdout + proc.stderr, flags=re.M))
-    assert jobs == {"detect", "fit", "catalogue", "recovery", "all"}, jobs
+    assert jobs == {"detect", "fit", "catalogue", "population", "recovery", "all"}, jobs
 
 
 PER_BATCH = ("ingest", "filter", "frequencies", "timedelays", "detect", "fit")
@@ -255,7 +259,8 @@ def test_adding_stars_reruns_only_their_batches_and_reordering_reruns_nothing(tm
     assert before - touched and after == before | touched  # some batches untouched, none reshuffled
     jobs = planned_jobs(run_workflow(targets, results, "-n", batch_size=2))
     expected = {(rule, b) for rule in PER_BATCH for b in touched}
-    assert jobs == expected | {("catalogue", None), ("recovery", None), ("all", None)}, sorted(jobs, key=str)
+    assert jobs == expected | {("catalogue", None), ("population", None), ("recovery", None), ("all", None)}, \
+        sorted(jobs, key=str)
     print(f"{len(old)} stars in {len(before)} batches; +2 stars in {sorted(touched)}: {len(jobs)} jobs planned")
     # the untouched batches' files were not rewritten (their targets tables included)
     for path, stamp in stamps.items():
