@@ -38,6 +38,7 @@ from phasemod.io import IngestError, lightcurve_from_arrays, read_lightcurve
 from phasemod.io.canonical import LIGHTCURVE_COLUMNS, validate_lightcurve
 from phasemod.survey import plots
 from phasemod.timedelays.hound import star_time_delays
+from phasemod.timedelays.joint import is_kepler_and_tess, joint_time_delays
 
 __all__ = ["StarAnalysis", "analyse", "to_lightcurve"]
 
@@ -104,7 +105,9 @@ def to_lightcurve(data, flux=None, flux_err=None, *, time_format=None, flux_type
              "min_span_days": ingest["min_span_days"]}
     if isinstance(data, (str, Path)) or (isinstance(data, (list, tuple)) and data and isinstance(data[0], (str, Path))):
         return read_lightcurve(data, flux_column=ingest["flux_column"], quality_bitmask=ingest["quality_bitmask"],
-                               time_format=time_format, flux_type=flux_type, **clean)
+                               time_format=time_format, flux_type=flux_type,
+                               tess_quality_bitmask=ingest["tess_quality_bitmask"],
+                               qlp_flux_column=ingest["qlp_flux_column"], **clean)
     if isinstance(data, pd.DataFrame) and all(c in data for c in LIGHTCURVE_COLUMNS):
         validate_lightcurve(data, name)
         return data
@@ -218,7 +221,10 @@ def analyse(data, flux=None, flux_err=None, *, time_format=None, flux_type=None,
     cfg = settings(config)
     lc = to_lightcurve(data, flux, flux_err, time_format=time_format, flux_type=flux_type, ingest=cfg["ingest"],
                        name=target)
-    modes, delays, info = star_time_delays(lc["time"], lc["flux"], cfg)
+    if is_kepler_and_tess(lc):  # Kepler's modes held, TESS's phases against them (phasemod.timedelays.joint)
+        delays, modes, info = joint_time_delays(lc["time"], lc["flux"], lc["sector"], cfg)
+    else:
+        modes, delays, info = star_time_delays(lc["time"], lc["flux"], cfg)
     det_cfg = DetectConfig.from_mapping(cfg["detect"])
     row = classify(delays, det_cfg, target=target, seed=int(cfg["seed"]))
     mass = float(cfg["m1"] if m1 is None else m1)

@@ -90,3 +90,14 @@ def test_the_survey_stages_use_kepler_modes_and_joint_delays():
     assert "Kepler + TESS" in infos["segment_reason"].iloc[0] and "unambiguous" in infos["segment_reason"].iloc[0]
     # the frequencies are Kepler's: as precise as four years allow, not one fringe of a 10-yr window
     assert (modes.loc[modes["use"], "frequency_err"] < 1e-5).all()
+
+
+def test_analyse_uses_the_joint_delays(joint):
+    import phasemod
+
+    lc = joint[0]
+    star = phasemod.analyse(lc, target="joint", fit=False)
+    assert set(star.delays["instrument"]) == {"kepler", "tess"}
+    assert star.detection["status"] == "binary"
+    kepler_only = phasemod.analyse(lc[lc["sector"] < 0].reset_index(drop=True), target="joint", fit=False)
+    assert kepler_only.detection["status"] == "long_period_candidate"
