@@ -223,6 +223,8 @@ def analyse(data, flux=None, flux_err=None, *, time_format=None, flux_type=None,
                        name=target)
     if is_kepler_and_tess(lc):  # Kepler's modes held, TESS's phases against them (phasemod.timedelays.joint)
         delays, modes, info = joint_time_delays(lc["time"], lc["flux"], lc["sector"], cfg)
+        if not info["cycle_count_unambiguous"]:  # the TESS phases cannot be placed: Kepler's delays alone
+            delays = delays[delays["instrument"] == "kepler"].reset_index(drop=True)
     else:
         modes, delays, info = star_time_delays(lc["time"], lc["flux"], cfg)
     det_cfg = DetectConfig.from_mapping(cfg["detect"])

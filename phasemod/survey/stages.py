@@ -179,7 +179,8 @@ def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: d
 def _kepler_and_tess_delays(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
     """Delays of a Kepler + TESS light curve: Kepler's as for a Kepler star, TESS's against Kepler's modes.
 
-    If no mode's cycle count is safe across the gap, the Kepler delays alone (the reason says so).
+    If no mode's frequency is precise enough across the gap, or the modes do not fix the cycle
+    count (one mode alone never does), the Kepler delays alone (the reason says so).
     """
     kepler = (lc["sector"] < 0).to_numpy()
     delays, info = target_time_delays(lc["time"].to_numpy()[kepler], lc["flux"].to_numpy()[kepler], modes, opts)
@@ -188,8 +189,13 @@ def _kepler_and_tess_delays(lc: pd.DataFrame, modes: pd.DataFrame, opts: dict):
     except ValueError as exc:
         info["segment_reason"] = f"{info['segment_reason']}; Kepler + TESS: TESS not used ({exc})".lstrip("; ")
         return delays.assign(instrument="kepler"), info
-    note = (f"Kepler + TESS: {extra['n_modes_tess']} mode(s) across the gap, cycle count "
-            f"{'unambiguous' if extra['cycle_count_unambiguous'] else 'AMBIGUOUS'} (margin {extra['cycle_margin']:.3g})")
+    if not extra["cycle_count_unambiguous"]:
+        info["segment_reason"] = (f"{info['segment_reason']}; Kepler + TESS: TESS not used (the cycle count across "
+                                  f"the gap is ambiguous, margin {extra['cycle_margin']:.3g} with "
+                                  f"{extra['n_modes_tess']} mode(s))").lstrip("; ")
+        return delays.assign(instrument="kepler"), info
+    note = (f"Kepler + TESS: {extra['n_modes_tess']} mode(s) across the gap, cycle count unambiguous "
+            f"(margin {extra['cycle_margin']:.3g})")
     extra["segment_reason"] = f"{info['segment_reason']}; {note}".lstrip("; ")
     return joint, extra
 

@@ -68,9 +68,12 @@ def cycle_shifts(tau, tau_err, freqs, max_shift: int = 6):
     chi2 : float
         Chi-square of the modes about it.
     margin : float
-        Chi-square of the next-best choice over the best (large: unambiguous).
+        Chi-square of the next-best choice over the best (large: unambiguous). One mode
+        alone fits any count: margin 1.
     """
     tau, err, freqs = (np.asarray(x, dtype=float) for x in (tau, tau_err, freqs))
+    if tau.size < 2:  # nothing to compare with: every count fits
+        return np.zeros(tau.size, dtype=int), float(tau[0]) if tau.size else np.nan, 0.0, 1.0
     period = DAY / freqs
     w = 1.0 / err**2
     ref = int(np.argmax(w))
@@ -84,7 +87,7 @@ def cycle_shifts(tau, tau_err, freqs, max_shift: int = 6):
         trials.append((chi2, k0, n, mean))
     trials.sort(key=lambda x: x[0])
     best, second = trials[0], trials[1]
-    margin = second[0] / best[0] if best[0] > 0 else np.inf
+    margin = second[0] / best[0] if best[0] > 0 else (np.inf if second[0] > 0 else 1.0)
     return best[2], best[3], best[0], float(margin)
 
 

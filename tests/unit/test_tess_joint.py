@@ -22,6 +22,8 @@ def test_cycle_shifts_recover_a_common_delay_from_wrapped_ones():
     assert mean == pytest.approx(common, abs=3.0)
     np.testing.assert_allclose(wrapped + shifts * period, common, atol=3.0)
     assert margin > 100
+    # one mode alone fits any cycle count: never unambiguous
+    assert cycle_shifts(wrapped[:1], [2.0], freqs[:1])[3] == 1.0
 
 
 @pytest.fixture(scope="module")
