@@ -58,7 +58,7 @@ from phasemod.fitting.likelihood import DelayData, time_delay_model
 from phasemod.seeding import target_rng
 from phasemod.simulate import StarSpec, simulate_star
 from phasemod.timedelays.hound import NoModes, star_time_delays
-from phasemod.validation.scoring import DETECTED_STATUSES, pull
+from phasemod.validation.scoring import DETECTED_STATUSES, PERIOD_TOLERANCE, pull
 
 SEED = 2026
 NOISE_MMAG = (0.03, 1.0)
@@ -127,6 +127,21 @@ def truth_diagnostics(delays: pd.DataFrame, truth: dict) -> dict:
     out["span_d"] = float(d.span)
     out["median_err_s"] = float(np.median(d.tau_err))
     return out
+
+
+def oracle_amplitude(delays: pd.DataFrame, truth: dict) -> dict:
+    """The true orbit's shape fitted to the mean delays with only its amplitude (and offset, gradient) free.
+
+    ``amp_ratio`` = fitted / true amplitude, ``amp_z`` = (ratio - 1) / its error with the delays' own
+    errors: the best any orbit fit of these delays can do, so a bias or tail here is the delays', not the fit's.
+    """
+    d = DelayData.from_table(delays)
+    m = time_delay_model(d.time, truth["porb"], truth["asini"], truth["e"], truth["varpi"], truth["tp"],
+                         segment_length=d.segment_length)
+    design = np.column_stack([m, np.ones(d.n), d.time - d.t_ref]) / d.tau_err[:, None]
+    coef = np.linalg.lstsq(design, d.tau / d.tau_err, rcond=None)[0]
+    sd = float(np.sqrt(np.linalg.inv(design.T @ design)[0, 0]))
+    return {"amp_ratio": float(coef[0]), "amp_z": float((coef[0] - 1.0) / sd)}
 
 
 def simulate_one(seed: int, index: int, config: dict, folder: Path) -> dict:
@@ -256,13 +271,17 @@ def cmd_refit(args) -> None:
 
 
 def coverage_table(stars: pd.DataFrame, fits: dict, span: float = 1470.0) -> pd.DataFrame:
-    """Coverage and median pulls per label and element, all fits and split at P = span."""
+    """Coverage and median pulls per label and element: all fits, those whose P is within 5 per cent of the
+    truth (:data:`phasemod.validation.scoring.PERIOD_TOLERANCE`, as the validation report), split at P = span."""
     rows = []
     for label, table in fits.items():
         t = table.merge(stars[["target", "porb"]], on="target", suffixes=("", "_true"))
         t = t[~t.get("failed", pd.Series(False, index=t.index)).fillna(False).astype(bool)]
-        for subset, mask in (("all", np.ones(len(t), bool)), ("P <= span", t["porb"] <= span),
-                             ("P > span", t["porb"] > span)):
+        recovered = np.abs(t["porb_fit"] / t["porb"] - 1.0) < PERIOD_TOLERANCE
+        for subset, mask in (("all", np.ones(len(t), bool)), ("P recovered", recovered),
+                             ("P recovered, P <= span", recovered & (t["porb"] <= span)),
+                             ("P recovered, P > span", recovered & (t["porb"] > span)),
+                             ("P recovered, converged", recovered & t["converged"].astype(bool))):
             s = t[np.asarray(mask, bool)]
             row = {"label": label, "subset": subset, "fits": len(s),
                    "unconverged": int((~s["converged"].astype(bool)).sum())}
@@ -295,7 +314,15 @@ def cmd_table(args) -> None:
     fits = {lab: f[f["target"].isin(common)] for lab, f in fits.items()}
     det = stars["status"].isin(DETECTED_STATUSES)
     print(f"stars simulated: {len(stars)}, detected: {int(det.sum())}, fitted by every label: {len(common)}")
-    diag = stars[det]
+    diag = stars[det].copy()
+    oracle = [oracle_amplitude(pd.read_parquet(out / "delays" / f"{t}.parquet"), r)
+              for t, r in zip(diag["target"], diag.to_dict("records"))]
+    diag["amp_ratio"] = [o["amp_ratio"] for o in oracle]
+    diag["amp_z"] = [o["amp_z"] for o in oracle]
+    z = diag["amp_z"].to_numpy(float)
+    print(f"  true orbit's shape, amplitude free (the delays' own bias): ratio median "
+          f"{np.median(diag['amp_ratio']):.4f}, z median {np.median(z):+.2f}, |z| < 1: {np.mean(np.abs(z) < 1):.2f}, "
+          f"|z| < 2: {np.mean(np.abs(z) < 2):.2f}")
     for col in ("chi2red_eff", "chi2red_formal", "lag1_corr"):
         if col in diag:
             q = np.nanpercentile(diag[col].to_numpy(float), [16, 50, 84])
