@@ -35,6 +35,7 @@ from phasemod.config import settings
 from phasemod.detection import classify
 from phasemod.seeding import target_rng
 from phasemod.simulate import StarSpec, simulate_star
+from phasemod.timedelays import apply_noise_model
 from phasemod.timedelays.hound import NoModes, star_time_delays
 
 #: Ranges of the drawn stars (log-uniform where two numbers span decades).
@@ -70,22 +71,53 @@ def draw_spec(seed: int, index: int, binary: bool) -> dict:
     return fields
 
 
+def hound_delays(seed, target, fields, cfg, cache):
+    """The hound's delays of one star (and its segment length), from ``cache`` where it has them.
+
+    The cache keeps the delays with their formal errors; the noise model is
+    applied again on reading, so a cache stays valid when the noise model or
+    the detection changes (not when the simulator or the earlier hound
+    stages do: delete it then).
+    """
+    table = cache / f"{target}.parquet" if cache else None
+    if table is not None and table.exists():
+        meta = json.loads(table.with_suffix(".json").read_text())
+        delays = pd.read_parquet(table)
+        if "tau_err_formal" in delays:
+            delays = delays.assign(tau_err=delays["tau_err_formal"]).drop(columns="tau_err_formal")
+        if cfg["timedelays"]["noise_model"]:
+            delays = apply_noise_model(delays)
+        return delays, meta.get("segment_length", meta.get("info", {}).get("segment_length"))
+    if table is not None and table.with_suffix(".nomodes").exists():
+        raise NoModes(table.with_suffix(".nomodes").read_text())
+    spec = StarSpec.realistic(**fields)
+    lc, _ = simulate_star(spec, seed=seed, target=target)
+    try:
+        _, delays, info = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), cfg)
+    except NoModes as exc:
+        if table is not None:
+            table.with_suffix(".nomodes").write_text(str(exc))
+        raise
+    if table is not None:
+        delays.to_parquet(table)
+        table.with_suffix(".json").write_text(json.dumps({"segment_length": float(info["segment_length"])}))
+    return delays, info["segment_length"]
+
+
 def run_one(args) -> dict:
     """Simulate one star, run the hound and the detection; one row of outcomes."""
-    seed, index, binary, config = args
+    seed, index, binary, config, cache = args
     target = f"cal{index:05d}"
     fields = draw_spec(seed, index, binary)
     row = {"target": target, "binary": binary, **fields}
     start = time.perf_counter()
     try:
-        spec = StarSpec.realistic(**fields)
-        lc, _ = simulate_star(spec, seed=seed, target=target)
         cfg = settings(config)
-        _, delays, info = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(), cfg)
-        det = classify(delays, cfg["detect"], target=target, seed=seed, segment_length=info["segment_length"])
+        delays, segment_length = hound_delays(seed, target, fields, cfg, cache)
+        det = classify(delays, cfg["detect"], target=target, seed=seed, segment_length=segment_length)
         row.update({k: det[k] for k in ("status", "detection_method", "snr", "peak_period", "consistency_p", "n_spurious",
-                                     "reason")})
-        row["segment_length"] = info["segment_length"]
+                                     "fap_null", "reason")})
+        row["segment_length"] = segment_length
     except NoModes as exc:
         row.update(status="no_modes", reason=str(exc))
     row["seconds"] = time.perf_counter() - start
@@ -150,18 +182,25 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--singles", type=int, default=200)
     parser.add_argument("--binaries", type=int, default=100)
+    parser.add_argument("--binary-stride", type=int, default=1,
+                        help="binary i is draw 100000 + stride * i (2 reuses a cache of the even draws)")
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--config", help="YAML/JSON file of survey settings (default: the defaults)")
     parser.add_argument("--out", default="docs/detection")
+    parser.add_argument("--cache", help="folder keeping each star's hound delays: a rerun with other detection "
+                        "settings (or noise model) then costs seconds per star, not the hound's 10-30 s")
     args = parser.parse_args(argv)
+    cache = Path(args.cache) if args.cache else None
+    if cache:
+        cache.mkdir(parents=True, exist_ok=True)
     config = {}
     if args.config:
         import yaml
 
         config = yaml.safe_load(Path(args.config).read_text())
-    work = [(args.seed, i, False, config) for i in range(args.singles)]
-    work += [(args.seed, 100000 + i, True, config) for i in range(args.binaries)]
+    work = [(args.seed, i, False, config, cache) for i in range(args.singles)]
+    work += [(args.seed, 100000 + args.binary_stride * i, True, config, cache) for i in range(args.binaries)]
     start = time.time()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

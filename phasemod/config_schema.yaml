@@ -408,6 +408,21 @@ properties:
           deviations from their common signal, combined with random signs), not only against the median
           noise of the spectrum: red noise (modes wandering in phase) then does not pass as an orbit.
           Off by default until calibrated at survey scale (docs/detection.md).
+      null_fap:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 1.0e-2
+        description: >-
+          A coherent time-delay peak is a detection only if its false-alarm probability against the star's
+          own orbit-free curves (each mode's deviation from the other modes, combined with random signs: the
+          star's red noise, beats and leakage, without the orbit) is below this; 0 switches the test off.
+          Calibrated on realistic simulated stars (docs/detection.md).
+      null_draws:
+        type: integer
+        minimum: 10
+        default: 100
+        description: Orbit-free curves (random sign patterns) drawn for that false-alarm probability.
       sign_blind_fap:
         type: number
         minimum: 0

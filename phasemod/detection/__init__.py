@@ -8,7 +8,7 @@ Modules, in the order the detect stage uses them:
     :class:`DelaySearch`: spectrum, noise level, highest peak and curvature
     test of delay curves on one sampling; the delay tables' readers.
 ``significance``
-    False-alarm probability of a peak: analytic (Baluev 2008) and by permutation.
+    False-alarm probability of a peak: analytic (Baluev 2008), by permutation, and against the star's own orbit-free curves.
 ``consistency``
     :func:`mode_consistency`: is a signal common to all modes?
 ``classification``
@@ -33,7 +33,7 @@ from phasemod.detection.search import (
     segment_length_of,
     sinusoid_basis,
 )
-from phasemod.detection.significance import NOISE_EFFICIENCY, analytic_fap, permutation_fap, snr_for_fap
+from phasemod.detection.significance import NOISE_EFFICIENCY, analytic_fap, null_fap, permutation_fap, snr_for_fap
 
 __all__ = [
     "DetectConfig",
@@ -53,6 +53,7 @@ __all__ = [
     "analytic_fap",
     "snr_for_fap",
     "permutation_fap",
+    "null_fap",
     "simulated_sampling",
     "simulated_false_alarm_rate",
     "calibration",

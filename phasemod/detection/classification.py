@@ -55,7 +55,7 @@ from phasemod.detection.search import (
     segment_length_of,
     sinusoid_basis,
 )
-from phasemod.detection.significance import permutation_fap
+from phasemod.detection.significance import null_fap, null_snr_for_fap, permutation_fap
 from phasemod.detection.signblind import sign_blind_peak
 from phasemod.seeding import target_rng
 from phasemod.timedelays import null_delays
@@ -72,7 +72,10 @@ DETECTION_COLUMNS = {
     "status": ("", "binary | long_period_candidate | not_detected | unsuitable"),
     "reason": ("", "why the detection step gave this status"),
     "snr": ("", "S/N of the highest non-spurious time-delay peak (amplitude / mean-equivalent noise)"),
-    "fap": ("", "false-alarm probability of that peak (permutation if computed, else analytic)"),
+    "fap": ("", "false-alarm probability of that peak (against the star's own orbit-free curves if computed, else permutation, else analytic)"),
+    "fap_null": ("", "false-alarm probability of that peak against the star's own orbit-free curves (Gumbel tail; NaN if not computed)"),
+    "null_snr_mean": ("", "mean highest-peak S/N of the star's orbit-free curves (about 3 for white noise)"),
+    "null_snr_std": ("", "standard deviation of that S/N"),
     "fap_analytic": (
         "",
         "white-noise false-alarm probability of the peak (Baluev 2008 bound, noise-estimate error included)",
@@ -82,6 +85,7 @@ DETECTION_COLUMNS = {
     "peak_amplitude": ("s", "amplitude of that peak"),
     "noise": ("s", "noise level of the time-delay spectrum (median x 1.0645, peak and harmonics masked)"),
     "snr_threshold": ("", "S/N threshold of a detection"),
+    "snr_threshold_effective": ("", "the larger of snr_threshold and the S/N whose FAP against the star's own orbit-free curves is null_fap (what its completeness and limits use)"),
     "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
     "td_scatter": ("s", "rms of the line-subtracted weighted-mean time delays"),
     "n_segments": ("", "segments in the weighted-mean time-delay curve"),
@@ -90,7 +94,7 @@ DETECTION_COLUMNS = {
     "fmin": ("c/d", "lowest searched orbital frequency"),
     "fmax": ("c/d", "highest searched orbital frequency"),
     "bandwidth": ("", "resolution elements searched, W = (fmax - fmin) T_eff (analytic FAP)"),
-    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (white noise)"),
+    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (F in units of the orbit-free curves' mean F where curvature was found)"),
     "delta_bic": ("", "BIC(line) - BIC(polynomial); > 0 favours curvature"),
     "consistency_p": (
         "",
@@ -122,6 +126,7 @@ def _row_template(target, cfg) -> dict:
         status="unsuitable",
         reason="",
         snr_threshold=cfg.snr_threshold,
+        snr_threshold_effective=cfg.snr_threshold,
         n_spurious=0,
         spurious_frequencies="",
         consistency_p=1.0,
@@ -131,11 +136,11 @@ def _row_template(target, cfg) -> dict:
     return row
 
 
-def _null_curves(delays: pd.DataFrame, t: np.ndarray):
+def _null_curves(delays: pd.DataFrame, t: np.ndarray, n_draws: int = 16, seed: int = 0):
     """The star's orbit-free noise curves (:func:`phasemod.timedelays.null_delays`) at the mean's times ``t``."""
     if "mode" not in delays or (delays["mode"] != "mean").sum() == 0:
         return None
-    tn, curves = null_delays(delays)
+    tn, curves = null_delays(delays, n_draws=n_draws, seed=seed)
     if curves is None:
         return None
     frame = pd.DataFrame(curves, index=tn).reindex(t)
@@ -247,11 +252,36 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
     masked = f"; {len(spurious)} peak(s) not common to all modes prewhitened" if spurious else ""
     period = 1.0 / peak["peak_frequency"]
 
+    # The star's own orbit-free noise (red wander, beats, leakage): its curves' highest-peak S/N
+    # gives the peak's FAP and the target's effective S/N threshold (its completeness and limits).
+    # With two modes each one's deviation is the other's noise and response: an orbit seen
+    # unequally by the two leaks into the curves (KIC 6780873, whose real 9.16-d orbit its curves
+    # carried at S/N 9.5), so they need three modes or more.
+    against, curves = None, None
+    if cfg.null_fap > 0 and len(modes) >= 3:
+        draws_seed = int(target_rng(seed, target, "detect-null").integers(2**31))
+        curves = _null_curves(delays, t, cfg.null_draws, draws_seed)
+    if curves is not None:
+        against = null_fap(search, curves, peak["snr"])
+        row.update(fap_null=against["fap"], fap=against["fap"], null_snr_mean=against["snr_mean"],
+                   null_snr_std=against["snr_std"],
+                   snr_threshold_effective=max(cfg.snr_threshold, null_snr_for_fap(cfg.null_fap, against["snr_mean"],
+                                                                                   against["snr_std"])))
+
     if leftover:
         row["status"] = "not_detected"
         row["reason"] = (
             f"highest time-delay peak (P = {period:.4g} d, S/N {peak['snr']:.1f}) is not common to all modes "
             f"(consistency p = {row['consistency_p']:.2g}){masked}"
+        )
+        return row
+
+    if against is not None and peak["snr"] >= cfg.snr_threshold and against["fap"] >= cfg.null_fap:
+        row["status"] = "not_detected"
+        row["reason"] = (
+            f"highest time-delay peak (P = {period:.4g} d, S/N {peak['snr']:.1f}) is within the star's own "
+            f"orbit-free noise (their S/N {against['snr_mean']:.1f} +- {against['snr_std']:.1f}; "
+            f"FAP {against['fap']:.2g} >= {cfg.null_fap:g}){masked}"
         )
         return row
 
@@ -270,6 +300,15 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
                 f"{cfg.min_cycles_binary:g} cycles in {search.span:.0f} d{masked}"
             )
         return row
+
+    if curv["curvature_fap"] < cfg.curvature_alpha and search.curvature_scale == 1.0:
+        # Red noise bends the orbit-free curves too: the F statistic is measured in units of
+        # theirs (their mean F; 1 for white noise).
+        if curves is not None:
+            search.curvature_scale = float(max(1.0, np.mean(search.curvature_statistics(curves)["f_stat"])))
+            curv = {k: float(v[0]) for k, v in search.curvature_statistics(y).items()}
+            row["curvature_fap"] = curv["curvature_fap"]
+            row["delta_bic"] = curv["delta_bic"]
 
     if curv["curvature_fap"] < cfg.curvature_alpha:
         deg = cfg.curvature_degree

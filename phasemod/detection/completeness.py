@@ -294,6 +294,7 @@ def inject_and_recover(
     dcfg = DetectConfig.from_any(detect_config)
     if detection is None:
         detection = classify(delays, dcfg, target=target, segment_length=segment_length)
+    dcfg = dcfg.for_target(detection)  # the target's own S/N threshold (red noise raises it)
     empty = pd.DataFrame({c: pd.Series(dtype=str if c == "target" else float) for c in COMPLETENESS_COLUMNS})
     if detection["status"] == "unsuitable":
         info = {"seconds": _time.perf_counter() - start, "n_injections": 0, "asini_reference": np.nan}

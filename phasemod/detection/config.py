@@ -7,7 +7,9 @@ config and a survey without a ``detect`` section detect alike.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
 
 from phasemod.config import defaults
 
@@ -59,6 +61,13 @@ class DetectConfig:
     null_noise : bool
         Measure peaks against the star's own orbit-free noise spectrum
         (:func:`phasemod.timedelays.null_delays`) as well as the median noise.
+    null_fap : float
+        A coherent peak is a detection only if its false-alarm probability
+        against the star's own orbit-free curves
+        (:func:`phasemod.detection.significance.null_fap`) is below this;
+        0 switches the test off.
+    null_draws : int
+        Orbit-free curves (random sign patterns) of that test.
     sign_blind_fap : float
         False-alarm probability of a sign-blind (PB2) detection
         (:mod:`phasemod.detection.signblind`); 0 switches the search off.
@@ -84,6 +93,8 @@ class DetectConfig:
     consistency_tolerance: float = _default("consistency_tolerance")
     consistency_antiphase: bool = _default("consistency_antiphase")
     null_noise: bool = _default("null_noise")
+    null_fap: float = _default("null_fap")
+    null_draws: int = _default("null_draws")
     sign_blind_fap: float = _default("sign_blind_fap")
     max_peaks: int = _default("max_peaks")
     n_permutations: int = _default("n_permutations")
@@ -111,6 +122,21 @@ class DetectConfig:
             return config
         return cls.from_mapping(config)
 
+    def for_target(self, detection) -> DetectConfig:
+        """These settings with the S/N threshold of one target (its ``snr_threshold_effective``).
+
+        A target whose own orbit-free curves reach high S/N (red noise) has a
+        higher effective threshold than the configured one
+        (:func:`phasemod.detection.classification.classify`); its detection
+        limits and completeness must use it, or they promise orbits the
+        detection would not report.
+        """
+        value = (detection or {}).get("snr_threshold_effective", np.nan)
+        value = float(value) if value is not None else np.nan
+        if not np.isfinite(value) or value <= self.snr_threshold:
+            return self
+        return replace(self, snr_threshold=value)
+
     def validate(self) -> None:
         """Raise ValueError on settings that cannot work."""
         if not self.snr_threshold > 0:
@@ -122,6 +148,10 @@ class DetectConfig:
         for name in ("curvature_alpha", "consistency_alpha"):
             if not 0 < getattr(self, name) < 1:
                 raise ValueError(f"detect config: {name} must be in (0, 1), got {getattr(self, name)}")
+        if not 0 <= self.null_fap < 1:
+            raise ValueError(f"detect config: null_fap must be in [0, 1), got {self.null_fap}")
+        if self.null_draws < 10:
+            raise ValueError(f"detect config: null_draws must be >= 10, got {self.null_draws}")
         if self.max_peaks < 1 or self.min_segments < 5 or self.mask_harmonics < 1:
             raise ValueError("detect config: need max_peaks >= 1, mask_harmonics >= 1 and min_segments >= 5")
 

@@ -76,7 +76,7 @@ LIMIT_COLUMNS = {
     "m2_limit_c50": ("Msun", "companion mass at asini_limit_c50 (sin i = 1, primary mass m1)"),
     "td_noise": ("s", "median 1-sigma error of the weighted-mean time delays"),
     "noise": ("s", "noise level (mean amplitude) of the time-delay spectrum"),
-    "snr_threshold": ("", "S/N threshold of a detection"),
+    "snr_threshold": ("", "S/N threshold of a detection (the target's effective one: its own orbit-free noise can raise it)"),
     "m1": ("Msun", "primary (pulsator) mass used"),
 }
 
@@ -251,6 +251,7 @@ def detection_limits(
     m1 = float(defaults()["m1"]) if m1 is None or not np.isfinite(m1) else float(m1)
     if detection is None:
         detection = classify(delays, cfg, target=target, segment_length=segment_length)
+    cfg = cfg.for_target(detection)  # the target's own S/N threshold (red noise raises it)
     if detection["status"] == "unsuitable":
         return pd.DataFrame({c: pd.Series(dtype=str if c == "target" else float) for c in LIMIT_COLUMNS})
     t, y, e = mean_delays(delays)

@@ -7,6 +7,14 @@ same spectrum widens the tail further (:func:`analytic_fap` includes both).
 Where the noise is white but not Gaussian, ``n_permutations > 0`` in the
 detect config gives a permutation FAP (:func:`permutation_fap`): the
 standardised residuals are shuffled among the segments.
+
+Real delays are neither white nor Gaussian: modes wander in phase, beat with
+unresolved neighbours and pick up leakage, each in its own way.  The
+*null* FAP (:func:`null_fap`) is measured against the star's own orbit-free
+curves (:func:`phasemod.timedelays.null_delays`: each mode's deviation from
+the other modes, where an orbit cancels, combined with the weights of the
+mean and random signs): the highest-peak S/N of each curve gives the
+distribution the observed S/N is compared with.
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["NOISE_EFFICIENCY", "analytic_fap", "snr_for_fap", "permutation_fap"]
+__all__ = ["NOISE_EFFICIENCY", "analytic_fap", "snr_for_fap", "permutation_fap", "null_fap", "null_snr_for_fap"]
 
 #: Independent amplitudes per resolution element 1/T that the median of a
 #: 10x oversampled grid is worth, in the noise-estimate error of
@@ -113,3 +121,63 @@ def permutation_fap(search, tau, snr_observed, n_permutations, rng, exclude=()) 
     trials = z[perm] * search.tau_err[:, None]
     snr = search.peak_statistics(trials, exclude)["snr"]
     return float((1 + np.count_nonzero(snr >= snr_observed)) / (1 + n_permutations))
+
+
+#: Euler-Mascheroni constant (mean of the standard Gumbel distribution).
+_EULER_GAMMA = 0.5772156649
+
+
+def null_fap(search, noise_curves, snr_observed, exclude=()) -> dict:
+    """False-alarm probability of the observed peak against the star's own orbit-free curves.
+
+    Each of the ``B`` curves is searched exactly like the observed mean
+    delays (same sampling, weights, prewhitened frequencies and S/N); the
+    highest-peak S/N of a curve is the maximum over many frequencies, so
+    the ``B`` maxima are fitted with a Gumbel distribution (by its mean and
+    standard deviation) whose tail gives the FAP, also far beyond
+    ``1 / B``.  Red noise, a beat or a combination frequency in a mode that
+    carries much of the mean's weight raise the curves' S/N as much as the
+    mean's, and the peak they make is not significant; an orbit cancels in
+    the curves.
+
+    Parameters
+    ----------
+    search : phasemod.detection.search.DelaySearch
+        The search on the target's sampling (and prewhitened frequencies).
+    noise_curves : array_like, shape (N, B)
+        Orbit-free curves [s] at the search's segment times (B >= 10).
+    snr_observed : float
+        S/N of the observed highest peak.
+    exclude : sequence of float
+        Masked frequencies [c/d], as in the observed search.
+
+    Returns
+    -------
+    dict
+        ``fap`` (Gumbel tail probability of ``snr_observed``), ``snr_mean``
+        and ``snr_std`` (of the curves' highest-peak S/N), ``n_curves``.
+    """
+    curves = np.asarray(noise_curves, dtype=float)
+    if curves.ndim != 2 or curves.shape[1] < 10:
+        raise ValueError("null_fap: need at least 10 orbit-free curves (shape (N, B))")
+    snr = search.peak_statistics(curves, exclude)["snr"]
+    mean, std = float(np.mean(snr)), float(np.std(snr, ddof=1))
+    mu, beta = _gumbel(mean, std)
+    fap = float(-np.expm1(-np.exp(-(float(snr_observed) - mu) / beta)))
+    return {"fap": fap, "snr_mean": mean, "snr_std": std, "n_curves": int(snr.size)}
+
+
+def _gumbel(mean, std):
+    """Location and scale of the Gumbel distribution with this mean and standard deviation."""
+    beta = max(float(std), 1e-6 * max(float(mean), 1.0)) * np.sqrt(6.0) / np.pi
+    return float(mean) - _EULER_GAMMA * beta, beta
+
+
+def null_snr_for_fap(fap, snr_mean, snr_std) -> float:
+    """The S/N whose :func:`null_fap` is ``fap``, for orbit-free curves of that mean and spread of S/N.
+
+    A target's effective S/N threshold is the larger of the configured one
+    and this (its completeness and detection limits use it).
+    """
+    mu, beta = _gumbel(snr_mean, snr_std)
+    return float(mu - beta * np.log(-np.log1p(-float(fap))))

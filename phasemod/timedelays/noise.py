@@ -19,9 +19,14 @@ or in antiphase (a mode of the companion in a binary of two pulsators, PB2,
 where a mean of the other modes could cancel).
 From ``d_j``:
 
-* the **white scale** ``s_j``: the robust (median absolute deviation) scatter
-  of successive differences of ``d_j`` in units of their formal errors;
-  successive differences ignore anything slower than a few segments;
+* the **white scale** ``s_j``: with three or more modes, from the robust
+  scatter of the successive differences of every pair of modes
+  (:func:`pairwise_white_scales`; successive differences ignore anything
+  slower than a few segments, and the difference of two modes holds no
+  orbit), which may be below 1: the formal errors of a rich spectrum's
+  segment fits include the weak modes left in the residuals and can be
+  several times the real scatter; with two modes, from the successive
+  differences of ``d_j`` in units of their formal errors (never below 1);
 * the **excess** ``r_j`` [s]: what the variance of ``d_j`` holds beyond the
   white part ``s_j^2 sigma_j^2`` and the other modes' noise in ``m_{-j}``
   (red wander, beats, leakage).
@@ -32,8 +37,7 @@ The effective error of mode ``j`` in a segment is then
 weighted mean, so that a mode whose delays are dominated by its own wander or
 beat no longer dominates the mean because its formal errors are small, and
 the detection's mode-consistency test and the orbit fits see errors that
-describe the delays.  ``s_j`` is never taken below 1 (formal errors are a
-floor).  With a single mode there is no other mode to compare with: the white
+describe the delays.  With a single mode there is no other mode to compare with: the white
 scale comes from the mode's own successive differences and the excess is 0.
 """
 
@@ -41,15 +45,16 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy import optimize
 
 from phasemod.timedelays.segments import recompute_mean_delays, weighted_mean_delay
 
-__all__ = ["NOISE_COLUMNS", "mode_noise", "apply_noise_model", "null_delays"]
+__all__ = ["NOISE_COLUMNS", "mode_noise", "apply_noise_model", "null_delays", "pairwise_white_scales"]
 
 #: Columns of :func:`mode_noise` {column: (unit, description)}.
 NOISE_COLUMNS = {
     "mode": ("", "mode label of the time-delay table"),
-    "white_scale": ("", "white scatter of the mode's delays in units of their formal errors (>= 1)"),
+    "white_scale": ("", "white scatter of the mode's delays in units of their formal errors"),
     "excess": ("s", "rms of the mode's delays beyond white noise, not shared with the other modes"),
     "beta": ("s", "rms of the other modes' common signal fitted in this mode's delays (sign: in phase or antiphase with their mean)"),
     "n_segments": ("", "segments used for the estimate"),
@@ -87,12 +92,100 @@ def _white_scale(resid: np.ndarray, err: np.ndarray, shared_var: float = 0.0) ->
     return float(np.sqrt(max(1.0, s2)))
 
 
+#: Relative variance of a (clipped) variance estimate from N points is ~ _VAR_COST / N.
+_VAR_COST = 2.0
+#: Lowest white scale accepted from the pairwise estimate (formal errors ten times too large).
+_MIN_SCALE = 0.1
+
+
+def _robust_var(x: np.ndarray, clip: float = 4.0) -> float:
+    """Variance of ``x`` without its outliers: the mean square within ``clip`` robust sigma (MAD) of the median."""
+    centre = np.median(x)
+    sigma = _MAD_TO_SIGMA * np.median(np.abs(x - centre))
+    kept = x[np.abs(x - centre) <= clip * sigma] if sigma > 0 else x
+    return float(np.mean((kept - kept.mean()) ** 2)) if kept.size > 1 else 0.0
+
+
+def pairwise_white_scales(y_all: np.ndarray, e_all: np.ndarray, ok_all: np.ndarray) -> np.ndarray:
+    """Each mode's white scale from the successive differences of every pair of modes.
+
+    For modes ``j`` and ``k`` the successive differences of ``tau_j - tau_k``
+    (or of ``tau_j + tau_k``, whichever scatters less: the two stars of a PB2
+    show the orbit in antiphase) hold neither an orbit nor anything slow, only
+    the two modes' white noise: their robust variance ``V_jk / 2 = s_j^2
+    <sigma_j^2> + s_k^2 <sigma_k^2>``.  With three or more modes the scales
+    follow from all pairs at once (the "three-cornered hat" of clock
+    comparisons), by non-negative least squares weighted by each pair's
+    precision.  The formal errors of a segment fit come from the residual
+    rms of the whole segment, which in a rich delta Scuti spectrum holds the
+    weak modes that were not prewhitened; they leak little into a mode's
+    phase, so the formal errors can be several times the real scatter, and a
+    scale below 1 is allowed (down to ``_MIN_SCALE``, and never below the
+    estimate's own 1-sigma uncertainty).
+
+    Parameters
+    ----------
+    y_all, e_all : numpy.ndarray
+        Delays and formal errors [s], segments x modes.
+    ok_all : numpy.ndarray
+        Usable entries (bool, same shape).
+
+    Returns
+    -------
+    numpy.ndarray
+        White scale per mode; NaN for every mode when there are fewer than
+        three modes, and for a mode in no usable pair.
+    """
+    n_modes = y_all.shape[1]
+    scales = np.full(n_modes, np.nan)
+    if n_modes < 3:
+        return scales
+    rows, values, counts = [], [], []
+    for j in range(n_modes):
+        for k in range(j + 1, n_modes):
+            both = ok_all[:, j] & ok_all[:, k]
+            step = both[1:] & both[:-1]  # consecutive segments measured in both modes
+            if step.sum() < 8:
+                continue
+            dj, dk = np.diff(y_all[:, j])[step], np.diff(y_all[:, k])[step]
+            vj = (0.5 * (e_all[1:, j] ** 2 + e_all[:-1, j] ** 2))[step].mean()
+            vk = (0.5 * (e_all[1:, k] ** 2 + e_all[:-1, k] ** 2))[step].mean()
+            row = np.zeros(n_modes)
+            row[j], row[k] = vj, vk
+            rows.append(row)
+            values.append(0.5 * min(_robust_var(dj - dk), _robust_var(dj + dk)))
+            counts.append(int(step.sum()))
+    if not rows:
+        return scales
+    a, b, counts = np.array(rows), np.array(values), np.array(counts, dtype=float)
+    seen = a.any(axis=0)
+    a = a[:, seen]
+    # each pair's variance estimate has a relative error ~ sqrt(_VAR_COST / N): weight by the
+    # predicted variance, iterated from the measured one
+    pred = np.maximum(b, 1e-12)
+    for _ in range(6):
+        w = np.sqrt(counts / _VAR_COST) / pred
+        s2 = optimize.nnls(a * w[:, None], b * w)[0]
+        pred = np.maximum(a @ s2, 1e-12)
+    w = counts / _VAR_COST / pred**2
+    try:
+        cov = np.linalg.inv((a * w[:, None]).T @ a)
+        s2 = np.maximum(s2, np.sqrt(np.clip(np.diag(cov), 0.0, None)))
+    except np.linalg.LinAlgError:
+        pass
+    scales[seen] = np.maximum(np.sqrt(s2), _MIN_SCALE)
+    return scales
+
+
 #: Passes of the estimate (each whitens the other modes by the previous pass's effective errors).
 _PASSES = 3
 
 
-def _one_pass(names, x, y_all, e_all, ok_all, whiten_err):
+def _one_pass(names, x, y_all, e_all, ok_all, whiten_err, pair_scales=None):
     """One estimate of every mode's white scale and excess (see :func:`mode_noise`).
+
+    ``pair_scales`` (:func:`pairwise_white_scales`) are the white scales where
+    finite; elsewhere the scale comes from the mode's deviation ``d_j`` (never below 1).
 
     Returns the rows and the deviations ``d_j`` [s] (segments x modes, NaN where not measured).
     """
@@ -154,10 +247,17 @@ def _one_pass(names, x, y_all, e_all, ok_all, whiten_err):
             shared_var = float(coef[2] ** 2)
         deviations[good, j] = resid
         scale = _white_scale(resid, eg, shared_var)
+        if pair_scales is not None and np.isfinite(pair_scales[j]):
+            scale = float(pair_scales[j])
         # Excess variance beyond the white noise (the plain mean square: a trimmed one would hide
         # a beat).
         dof = max(n - design.shape[1], 1)
-        excess2 = (np.sum(resid**2) - (scale**2 * np.sum(eg**2) + n * shared_var) * dof / n) / dof
+        total = np.sum(resid**2) / dof
+        excess2 = total - (scale**2 * np.sum(eg**2) + n * shared_var) / n
+        if pair_scales is not None and np.isfinite(pair_scales[j]) and 0 < excess2 < 2 * total * np.sqrt(2 / dof):
+            # an excess within twice its own uncertainty is the pairwise scale's scatter: white
+            scale = float(np.sqrt(scale**2 + excess2 / np.mean(eg**2)))
+            excess2 = 0.0
         rows.append({"mode": name, "white_scale": scale, "excess": float(np.sqrt(max(excess2, 0.0))),
                      "beta": beta, "n_segments": n, "shared_var": shared_var})
     return rows, deviations
@@ -182,9 +282,10 @@ def mode_noise(delays: pd.DataFrame) -> pd.DataFrame:
     # The others' common shape is built from the modes whitened by their *actual* noise, so that
     # it carries unit noise per point; the actual noise is what this estimates: iterate, starting
     # from the formal errors.
-    effective = e_all
+    pair_scales = pairwise_white_scales(y_all, e_all, ok_all)
+    effective = e_all * np.where(np.isfinite(pair_scales), pair_scales, 1.0)[None, :]
     for _ in range(_PASSES):
-        rows, _ = _one_pass(names, x, y_all, e_all, ok_all, effective)
+        rows, _ = _one_pass(names, x, y_all, e_all, ok_all, effective, pair_scales)
         s_ = np.array([r["white_scale"] for r in rows])
         r_ = np.array([r["excess"] for r in rows])
         effective = np.sqrt((s_[None, :] * e_all) ** 2 + r_[None, :] ** 2)

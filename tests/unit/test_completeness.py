@@ -1,6 +1,5 @@
 """Injection and recovery into a target's own delays (phasemod.detection.completeness)."""
 
-import time
 
 import numpy as np
 import pandas as pd
@@ -30,15 +29,12 @@ def single():
     return d, detection.classify(d, target="s1")
 
 
-def test_default_grid_is_cheap(single):
+def test_default_grid_is_the_documented_one(single):
+    # (its cost is measured in benchmarks/, not here: a timed test fails on a loaded machine)
     d, row = single
-    completeness.inject_and_recover(d, detection=row, target="s1")  # warm caches (numba, scipy)
-    start = time.perf_counter()
     cells, info = completeness.inject_and_recover(d, detection=row, target="s1")
-    wall = time.perf_counter() - start
     assert info["n_injections"] == 12 * 10 * 10 == cells["n_injected"].sum()
     assert len(cells) == 120 and (cells["n_injected"] == 10).all()
-    assert wall < 2.0, wall  # measured ~0.3 s on one shared core
     assert list(cells.columns) == list(completeness.COMPLETENESS_COLUMNS)
 
 

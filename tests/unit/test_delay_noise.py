@@ -126,3 +126,65 @@ def test_a_real_orbit_seen_within_twenty_per_cent_by_every_mode_is_consistent():
     d = table(t, tau, [np.full(t.size, s) for s in formal])
     row = detection.classify(timedelays.apply_noise_model(d))
     assert row["status"] == "binary" and abs(row["peak_period"] / 43.0 - 1) < 0.02
+
+
+def test_pairwise_white_scales_find_formal_errors_several_times_too_large():
+    # In a rich spectrum the segment fits' residuals hold the weak modes not prewhitened, so the
+    # formal errors can be several times the real scatter (measured: 2-5x in realistic simulated
+    # stars).  The successive differences of pairs of modes hold no orbit and give each mode's own.
+    rng = np.random.default_rng(8)
+    t = 55000 + SEG * np.arange(147) + 5.0
+    orb = orbit.time_delay_series(t, porb=120.0, asini=30.0, e=0.3, varpi=2.0, tp=55020.0, segment_length=SEG)
+    formal = np.array([4.0, 5.0, 6.0, 8.0, 10.0])
+    true = formal * np.array([0.25, 0.5, 1.0, 1.0, 2.0])
+    tau = [orb + s * rng.standard_normal(t.size) for s in true]
+    d = table(t, tau, [np.full(t.size, s) for s in formal])
+    y = np.array(tau).T
+    e = np.array([np.full(t.size, s) for s in formal]).T
+    ok = np.ones_like(y, dtype=bool)
+    scales = timedelays.pairwise_white_scales(y, e, ok)
+    np.testing.assert_allclose(scales[1:], (true / formal)[1:], rtol=0.2)
+    # the most precise mode is compared only with noisier ones: its scale is uncertain, and is
+    # never taken below that uncertainty (conservative: between the truth and twice the truth)
+    assert 0.25 <= scales[0] <= 0.5
+    # the effective errors follow them: the precise mode now dominates the mean
+    model = timedelays.apply_noise_model(d)
+    m0 = model[model["mode"] == "0"]
+    assert 1.0 <= np.median(m0["tau_err"]) <= 2.0 < 4.0
+    # two modes cannot be told apart: no pairwise estimate
+    assert np.all(np.isnan(timedelays.pairwise_white_scales(y[:, :2], e[:, :2], ok[:, :2])))
+
+
+def _wandering_single(rng, wander_rms):
+    """Seven modes, no orbit; the most precise one (carrying most of the mean's weight) wanders in phase."""
+    t = 55000 + SEG * np.arange(147) + 5.0
+    formal = np.array([1.0, 4, 5, 6, 7, 8, 9])
+    tau = [s * rng.standard_normal(t.size) for s in formal]
+    tau[0] = tau[0] + ou_wander(rng, t, wander_rms, 150.0)
+    return t, formal, tau
+
+
+def test_red_wander_of_the_dominant_mode_is_not_an_orbit_but_a_common_orbit_is():
+    # The weighted mean follows the wandering mode: against the median noise of its own spectrum
+    # its long-period wander often passes S/N 4, while the mode check has
+    # little power (the other modes are 4-9 times noisier).  The star's orbit-free curves carry
+    # the same wander: against them the peak is not significant.  An orbit of the same size,
+    # common to all modes, cancels in those curves and stays a detection.
+    rng = np.random.default_rng(9)
+    loud, flagged, found = 0, 0, 0
+    for _ in range(12):
+        t, formal, tau = _wandering_single(rng, 4.0)
+        d = timedelays.apply_noise_model(table(t, tau, [np.full(t.size, s) for s in formal]))
+        row = detection.classify(d, {"null_fap": 0.0})
+        loud += row["status"] != "not_detected"
+        row = detection.classify(d)
+        flagged += row["status"] != "not_detected"
+        orb = orbit.time_delay_series(t, porb=400.0, asini=4.0, e=0.0, varpi=0.0, tp=55010.0, segment_length=SEG)
+        formal2 = np.array([1.0, 4, 5, 6, 7, 8, 9])
+        tau2 = [orb + s * rng.standard_normal(t.size) for s in formal2]
+        d2 = timedelays.apply_noise_model(table(t, tau2, [np.full(t.size, s) for s in formal2]))
+        row2 = detection.classify(d2)
+        found += row2["status"] in ("binary", "long_period_candidate") and row2["fap_null"] < 1e-2
+    assert loud >= 4  # the problem is real (5 of 12 when this test was written)
+    assert flagged <= loud // 3  # (1 of 12)
+    assert found >= 11
