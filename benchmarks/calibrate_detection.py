@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from multiprocessing import Pool
 from pathlib import Path
@@ -223,7 +224,7 @@ def main(argv=None) -> int:
     partial.unlink()
     thr = settings(config)["detect"]["snr_threshold"]
     summ = summary(table)
-    meta = {"command": "benchmarks/calibrate_detection.py " + " ".join(argv or []), "seed": args.seed,
+    meta = {"command": "benchmarks/calibrate_detection.py " + " ".join(sys.argv[1:] if argv is None else argv), "seed": args.seed,
             "singles": args.singles, "binaries": args.binaries, "wall_s": round(time.time() - start, 1),
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
     (out / "calibration_summary.md").write_text(

@@ -56,9 +56,9 @@ from phasemod.detection.search import (
     sinusoid_basis,
 )
 from phasemod.detection.significance import null_fap, null_snr_for_fap, permutation_fap
-from phasemod.detection.signblind import sign_blind_peak
+from phasemod.detection.signblind import sign_blind_peak, sign_blind_spectrum
 from phasemod.seeding import target_rng
-from phasemod.timedelays import null_delays
+from phasemod.timedelays import mode_deviations, null_delays
 
 __all__ = ["STATUSES", "DETECTION_COLUMNS", "classify", "spurious_list"]
 
@@ -94,7 +94,7 @@ DETECTION_COLUMNS = {
     "fmin": ("c/d", "lowest searched orbital frequency"),
     "fmax": ("c/d", "highest searched orbital frequency"),
     "bandwidth": ("", "resolution elements searched, W = (fmax - fmin) T_eff (analytic FAP)"),
-    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (F in units of the orbit-free curves' mean F where curvature was found)"),
+    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (white noise)"),
     "delta_bic": ("", "BIC(line) - BIC(polynomial); > 0 favours curvature"),
     "consistency_p": (
         "",
@@ -301,15 +301,6 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
             )
         return row
 
-    if curv["curvature_fap"] < cfg.curvature_alpha and search.curvature_scale == 1.0:
-        # Red noise bends the orbit-free curves too: the F statistic is measured in units of
-        # theirs (their mean F; 1 for white noise).
-        if curves is not None:
-            search.curvature_scale = float(max(1.0, np.mean(search.curvature_statistics(curves)["f_stat"])))
-            curv = {k: float(v[0]) for k, v in search.curvature_statistics(y).items()}
-            row["curvature_fap"] = curv["curvature_fap"]
-            row["delta_bic"] = curv["delta_bic"]
-
     if curv["curvature_fap"] < cfg.curvature_alpha:
         deg = cfg.curvature_degree
         check = {"p": 1.0}
@@ -347,18 +338,20 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
         f"no significant curvature{masked}"
     )
     if cfg.sign_blind_fap > 0 and len(modes) >= 2:
-        _sign_blind(row, modes, seg, cfg, spurious, mid, span, masked)
+        _sign_blind(row, modes, delays, seg, cfg, spurious, mid, span, masked)
     return row
 
 
-def _sign_blind(row: dict, modes, seg, cfg, spurious, mid, span, masked) -> None:
+def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked) -> None:
     """Two pulsating stars whose delays cancel in the mean: the sign-blind search fills in ``row``.
 
     A binary if the sign-blind peak's FAP is below ``sign_blind_fap``, the
     modes agree on the signal up to sign (:func:`mode_consistency` with
     antiphase), at least one mode of each sign shows it at 3 sigma (one star
     alone is the coherent search's), and the period has
-    ``min_cycles_binary`` cycles in the data.
+    ``min_cycles_binary`` cycles in the data; with three modes or more, the
+    modes' deviations from each other (where an orbit cancels) must carry
+    less than half of the statistic at the peak.
     """
     sb = sign_blind_peak(modes, seg, cfg, prewhiten=spurious)
     if not np.isfinite(sb["frequency"]):
@@ -372,6 +365,13 @@ def _sign_blind(row: dict, modes, seg, cfg, spurious, mid, span, masked) -> None
     both_signs = np.any(strong & (check["signs"] > 0)) and np.any(strong & (check["signs"] < 0))
     if check["p"] < cfg.consistency_alpha or not both_signs:
         return
+    if len(modes) >= 3 and cfg.null_fap > 0:
+        # The modes' own deviations from each other (where the orbit cancels, in either sign):
+        # if they carry half the statistic at the peak, it is the modes' own signals, not an orbit.
+        deviations = [c for c in mode_deviations(delays) if c[0].size >= cfg.min_segments]
+        freq, power, _, _ = sign_blind_spectrum(deviations, seg, cfg, spurious)
+        if freq.size and power[int(np.argmin(np.abs(freq - sb["frequency"])))] >= 0.5 * sb["power"]:
+            return
     period = 1.0 / sb["frequency"]
     row.update(status="binary", detection_method="sign_blind", consistency_p=check["p"],
                peak_frequency=sb["frequency"], peak_period=period)

@@ -479,6 +479,45 @@ def close_pairs(freqs, min_separation):
     return out
 
 
+def combination_picks(freqs, amplitudes, tolerance: float, cadence: float = KEPLER_LC_CADENCE) -> np.ndarray:
+    """Which picks are combination frequencies of two stronger picks.
+
+    A pick is flagged when it, or one of its Nyquist reflections, lies within
+    ``tolerance`` [c/d] of ``nu_a + nu_b``, ``|nu_a - nu_b|`` or ``2 nu_a``
+    for picks ``a``, ``b`` of larger amplitude (a combination is weaker than
+    its parents).  Super-Nyquist combinations of long-cadence data are seen
+    at their reflections.
+
+    Parameters
+    ----------
+    freqs, amplitudes : array_like
+        Frequencies [c/d] and amplitudes of the picks.
+    tolerance : float
+        Frequency match [c/d], e.g. 1.5 / time span.
+    cadence : float, optional
+        Sampling interval [d] (its inverse is the sampling frequency).
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        One flag per pick.
+    """
+    f = np.asarray(freqs, dtype=float)
+    amp = np.asarray(amplitudes, dtype=float)
+    nu_s = 1.0 / cadence
+    out = np.zeros(f.size, bool)
+    for i in range(f.size):
+        parents = np.flatnonzero(amp > amp[i])
+        if parents.size == 0:
+            continue
+        pa, pb = np.meshgrid(f[parents], f[parents])
+        combos = np.concatenate([(pa + pb).ravel(), np.abs(pa - pb).ravel()])
+        combos = combos[combos > 0]
+        images = nyquist_reflections(f[i], nu_s, 2.0 * nu_s + combos.max(initial=0.0))
+        out[i] = bool(np.any(np.abs(images[:, None] - combos[None, :]) < tolerance))
+    return out
+
+
 def phase_modulation_sidelobes(
     modes: pd.DataFrame,
     segment_length: float,
@@ -511,6 +550,15 @@ def phase_modulation_sidelobes(
     higher-order sidelobe (an eccentric orbit has power at every harmonic of
     the orbital frequency).
 
+    A pick that is, itself or through a Nyquist reflection, a combination
+    frequency of two stronger picks (``nu_a + nu_b``, ``nu_a - nu_b``,
+    ``2 nu_a``, within ``tolerance``) is never a sidelobe: when
+    ``nu_a + nu_b + nu_c`` of three parents lies near the sampling frequency,
+    the reflections of their sums sit at the same offset from all three
+    (a "shared spacing", in phase in all three modes' delays), which segments
+    short enough not to resolve them turn into a common beat that passes as
+    an orbit (:func:`combination_picks`).
+
     Such picks must stay in the light curve for the time-delay fits (they *are*
     the orbit's signal); other unresolved partners are better subtracted.
 
@@ -535,7 +583,8 @@ def phase_modulation_sidelobes(
     out = np.zeros(f.size, bool)
     spacings = set()  # |d| of the sidelobes found: the orbital frequency
     candidates = []
-    for i in np.flatnonzero(~use):
+    combination = combination_picks(f, amp, tolerance, cadence)
+    for i in np.flatnonzero(~use & ~combination):
         for j in used:
             for d in reflections[i][np.abs(reflections[i] - f[j]) < window] - f[j]:
                 if d == 0:

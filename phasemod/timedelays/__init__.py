@@ -27,7 +27,14 @@ from phasemod.timedelays.adaptive import (
     resolved_modes,
 )
 from phasemod.timedelays.beats import remove_beat_signals
-from phasemod.timedelays.noise import NOISE_COLUMNS, apply_noise_model, mode_noise, null_delays, pairwise_white_scales
+from phasemod.timedelays.noise import (
+    NOISE_COLUMNS,
+    apply_noise_model,
+    mode_deviations,
+    mode_noise,
+    null_delays,
+    pairwise_white_scales,
+)
 from phasemod.timedelays.periodicity import dominant_period, incoherent_spectrum, shared_by_modes
 from phasemod.timedelays.segments import (
     Segment,
@@ -61,4 +68,5 @@ __all__ = [
     "apply_noise_model",
     "null_delays",
     "pairwise_white_scales",
+    "mode_deviations",
 ]

@@ -49,7 +49,7 @@ from scipy import optimize
 
 from phasemod.timedelays.segments import recompute_mean_delays, weighted_mean_delay
 
-__all__ = ["NOISE_COLUMNS", "mode_noise", "apply_noise_model", "null_delays", "pairwise_white_scales"]
+__all__ = ["NOISE_COLUMNS", "mode_noise", "apply_noise_model", "null_delays", "mode_deviations", "pairwise_white_scales"]
 
 #: Columns of :func:`mode_noise` {column: (unit, description)}.
 NOISE_COLUMNS = {
@@ -369,3 +369,31 @@ def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0):
     signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(names), n_draws))
     curves = np.nan_to_num(w * dev) @ signs
     return t, curves
+
+
+def mode_deviations(delays: pd.DataFrame) -> list:
+    """Each mode's deviation from the signal common to the other modes, as per-mode curves.
+
+    ``d_j`` of :func:`mode_noise` (an orbit cancels in it, in phase or in
+    antiphase), with the table's errors: what is left of a mode's delays
+    that the other modes do not share (its wander, a beat, leakage).
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        Time-delay table (effective errors in ``tau_err``).
+
+    Returns
+    -------
+    list of (time, deviation, tau_err)
+        One tuple of arrays ([d], [s], [s]) per mode, where measured; empty with fewer than two modes.
+    """
+    names, t, x, y_all, e_all, ok_all = _matrices(delays)
+    if len(names) < 2 or t.size < 6:
+        return []
+    _, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
+    curves = []
+    for j in range(len(names)):
+        good = ok_all[:, j] & np.isfinite(dev[:, j])
+        curves.append((t[good], dev[good, j], e_all[good, j]))
+    return curves

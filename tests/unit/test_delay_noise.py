@@ -175,10 +175,11 @@ def test_red_wander_of_the_dominant_mode_is_not_an_orbit_but_a_common_orbit_is()
     for _ in range(12):
         t, formal, tau = _wandering_single(rng, 4.0)
         d = timedelays.apply_noise_model(table(t, tau, [np.full(t.size, s) for s in formal]))
+        # (the peak search only: the curvature test of orbits longer than the data is a separate one)
         row = detection.classify(d, {"null_fap": 0.0})
-        loud += row["status"] != "not_detected"
+        loud += row["detection_method"] == "coherent"
         row = detection.classify(d)
-        flagged += row["status"] != "not_detected"
+        flagged += row["detection_method"] == "coherent"
         orb = orbit.time_delay_series(t, porb=400.0, asini=4.0, e=0.0, varpi=0.0, tp=55010.0, segment_length=SEG)
         formal2 = np.array([1.0, 4, 5, 6, 7, 8, 9])
         tau2 = [orb + s * rng.standard_normal(t.size) for s in formal2]
