@@ -94,7 +94,7 @@ DETECTION_COLUMNS = {
     "fmin": ("c/d", "lowest searched orbital frequency"),
     "fmax": ("c/d", "highest searched orbital frequency"),
     "bandwidth": ("", "resolution elements searched, W = (fmax - fmin) T_eff (analytic FAP)"),
-    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (white noise)"),
+    "curvature_fap": ("", "F-test probability of the polynomial against a straight line (F in units of the orbit-free curves' mean F where curvature was found)"),
     "delta_bic": ("", "BIC(line) - BIC(polynomial); > 0 favours curvature"),
     "consistency_p": (
         "",
@@ -300,6 +300,14 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
                 f"{cfg.min_cycles_binary:g} cycles in {search.span:.0f} d{masked}"
             )
         return row
+
+    if curv["curvature_fap"] < cfg.curvature_alpha and curves is not None and search.curvature_scale == 1.0:
+        # Red noise bends the orbit-free curves too: the F statistic is measured in units of
+        # theirs (their mean F; 1 for white noise).
+        search.curvature_scale = float(max(1.0, np.mean(search.curvature_statistics(curves)["f_stat"])))
+        curv = {k: float(v[0]) for k, v in search.curvature_statistics(y).items()}
+        row["curvature_fap"] = curv["curvature_fap"]
+        row["delta_bic"] = curv["delta_bic"]
 
     if curv["curvature_fap"] < cfg.curvature_alpha:
         deg = cfg.curvature_degree

@@ -237,8 +237,10 @@ def test_a_curvature_candidate_draws_its_polynomial(single):
     # an orbit much longer than the data: the same parabola in every mode
     d = single["delays"].copy()
     x = (d["time"] - d["time"].mean()) / (0.5 * np.ptp(d["time"]))
-    d["tau"] = d["tau"] + 6.0 * x**3  # below the S/N threshold as a peak, significant as curvature
-    row = detection.classify(d, settings({})["detect"], target="long")
+    # below the S/N threshold (here 6) as a peak, significant as curvature, also against this star's
+    # own orbit-free curves (their mean F is ~2: 6 s was enough against white noise alone)
+    d["tau"] = d["tau"] + 9.0 * x**3
+    row = detection.classify(d, settings({"detect": {"snr_threshold": 6.0}})["detect"], target="long")
     assert row["status"] == "long_period_candidate" and row["detection_method"] == "curvature", row["reason"]
     fig = plots.vetting_figure(single["modes"], single["time"], single["flux"], d, row)
     model = artist(fig, "curvature_fit")
