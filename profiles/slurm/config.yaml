@@ -56,6 +56,9 @@ set-resources:
   recovery:
     mem_mb: 2000 # compares the catalogues with simulated truths
     runtime: 10
+  population:
+    mem_mb: 4000 # reads the catalogues and the candidates' chains
+    runtime: 30
 
 # One SLURM job per `group-components` batches: the per-batch stages of a
 # batch run one after the other inside one job (one queue wait, not five), and

@@ -51,7 +51,8 @@ def workflow_rules() -> dict[str, bool]:
         blocks = re.split(r"^rule (\w+):\n", text, flags=re.M)
         for name, body in zip(blocks[1::2], blocks[2::2]):
             if name not in local:
-                rules[name] = "batch_path(" in body or "{batch}" in body
+                # a {batch} wildcard (not an expand() over all batches, written {{batch}})
+                rules[name] = "batch_path(" in body or re.search(r"(?<!\{)\{batch\}(?!\})", body) is not None
     return rules
 
 
