@@ -241,9 +241,10 @@ def test_spectral_window_peaks_at_zero_with_height_one():
     gen = rng("window")
     t = uneven_times(gen, 2000, 40.0)
     freq, win = spectral_window(t, 0.0, 10.0)
-    assert freq[0] == 0.0 and abs(win[0] - 1.0) < 1e-9
+    # the non-uniform FFT is accurate to ~DEFAULT_EPS (1e-9) relative: allow a few times that
+    assert freq[0] == 0.0 and abs(win[0] - 1.0) < 1e-8
     assert np.argmax(win) == 0
-    assert win.max() <= 1.0 + 1e-9
+    assert win.max() <= 1.0 + 1e-8
     # the window is the spectrum of a unit sinusoid, shifted to its frequency
     nu = 20.0
     y = np.cos(2 * np.pi * nu * t)
