@@ -957,28 +957,14 @@ def download_kepler_lightcurves(
     url = target_url(kic_int, base_url)
     directory = Path(cache_dir) / name9
     result = DownloadResult(kic=kic_int, url=url)
-    sink = _make_sink(log)
-
-    def note(message: str) -> None:
-        message = f"KIC {kic_int}: {message}"
-        result.messages.append(message)
-        sink(message)
-
-    max_workers = int(max_workers)
-    if max_workers < 1:
-        raise ValueError("max_workers must be >= 1")
+    note = _make_note(result, f"KIC {kic_int}", log)
+    max_workers = _check_workers(max_workers)
     if offline:
         if refresh:
             raise ValueError("refresh lists the archive again, which offline mode cannot do")
         return _from_cache(directory, result, note, allow_partial)
-    client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
-                     max_backoff=max_backoff)
-    if float(stale_part_age) < 0:
-        raise ValueError("stale_part_age must be >= 0")
-
-    removed = clean_stale_parts(directory, float(stale_part_age))
-    if removed:
-        note(f"removed {len(removed)} stale temporary file(s) of killed downloads: {', '.join(removed)}")
+    client = _online_client(directory, note, timeout, retries, backoff, deadline, max_file_mb, max_backoff,
+                            stale_part_age)
 
     manifest = None if refresh else _read_manifest(directory)
     if manifest is not None and manifest.get("complete"):
@@ -990,41 +976,9 @@ def download_kepler_lightcurves(
         known = manifest["files"] if manifest else {}
 
     directory.mkdir(parents=True, exist_ok=True)
-    # Files already in the cache: trust a SHA-256 recorded after a verified
-    # download; check anything else as FITS before keeping it.
-    to_fetch = []
-    for name in names:
-        path = directory / name
-        if not path.is_file():
-            to_fetch.append(name)
-            continue
-        digest = _sha256(path)
-        reason = None
-        if known.get(name) != digest:
-            try:
-                check_kepler_fits(path)
-            except ValueError as exc:
-                reason = str(exc)
-        if reason is None:
-            result.sha256[name] = digest
-            result.n_cached += 1
-        else:
-            # Remove it now, so that no reader picks it up if the refetch fails.
-            note(f"cached file is unusable, fetching again: {reason}")
-            _remove(path)
-            to_fetch.append(name)
-
-    if to_fetch:
-        fetch = functools.partial(_fetch_verified, client, url, directory, note)
-        with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
-            for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
-                if reason is None:
-                    result.sha256[name] = digest
-                    result.n_downloaded += 1
-                else:
-                    result.failed[name] = reason
-                    result.n_failed += 1
-                    note(f"FAILED {name}: {reason}")
+    to_fetch = _keep_cached(directory, names, known, check_kepler_fits, result, note)
+    _fetch_all(to_fetch, functools.partial(_fetch_verified, client, url, directory, note), max_workers, result,
+               note)
 
     result.paths = [directory / n for n in names if n in result.sha256]
     complete = not result.failed
@@ -1069,25 +1023,7 @@ def _from_cache(directory: Path, result: DownloadResult, note, allow_partial: bo
             result,
         )
     names = sorted(manifest["files"])
-    for name in names:
-        path = directory / name
-        reason = None
-        if not path.is_file():
-            reason = "missing from the cache"
-        else:
-            digest = _sha256(path)
-            if manifest["files"][name] != digest:
-                try:
-                    check_kepler_fits(path)
-                except ValueError as exc:
-                    reason = f"damaged in the cache: {exc}"
-        if reason is None:
-            result.sha256[name] = digest
-            result.n_cached += 1
-        else:
-            result.failed[name] = reason
-            result.n_failed += 1
-            note(f"FAILED {name}: {reason}")
+    _read_cached(directory, names, manifest["files"], check_kepler_fits, result, note)
     result.paths = [directory / n for n in names if n in result.sha256]
     note(f"offline: {len(result.paths)} of {len(names)} long-cadence files read from the cache ({directory})")
     if result.failed and (not allow_partial or not result.paths):
@@ -1212,21 +1148,123 @@ def _make_sink(log):
     return log
 
 
+def _make_note(result: DownloadResult, label: str, log):
+    """A function(str) that records a message, prefixed with ``label``, in ``result`` and passes it on to ``log``."""
+    sink = _make_sink(log)
+
+    def note(message: str) -> None:
+        message = f"{label}: {message}"
+        result.messages.append(message)
+        sink(message)
+
+    return note
+
+
+def _check_workers(max_workers) -> int:
+    max_workers = int(max_workers)
+    if max_workers < 1:
+        raise ValueError("max_workers must be >= 1")
+    return max_workers
+
+
+def _online_client(directory: Path, note, timeout, retries, backoff, deadline, max_file_mb, max_backoff,
+                   stale_part_age) -> _Client:
+    """The HTTP client of one star's download, after the stale ``.part`` files of its cache folder are removed."""
+    client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
+                     max_backoff=max_backoff)
+    if float(stale_part_age) < 0:
+        raise ValueError("stale_part_age must be >= 0")
+    removed = clean_stale_parts(directory, float(stale_part_age))
+    if removed:
+        note(f"removed {len(removed)} stale temporary file(s) of killed downloads: {', '.join(removed)}")
+    return client
+
+
+def _keep_cached(directory: Path, names, known: dict, check, result: DownloadResult, note) -> list[str]:
+    """Files already in the cache: keep those intact, return the names to fetch.
+
+    A SHA-256 recorded (``known``) after a verified download is trusted; any
+    other file is checked (``check``, the mission's FITS check) before it is
+    kept, and an unusable one is removed now, so that no reader picks it up
+    if the refetch fails.
+    """
+    to_fetch = []
+    for name in names:
+        path = directory / name
+        if not path.is_file():
+            to_fetch.append(name)
+            continue
+        digest = _sha256(path)
+        reason = None
+        if known.get(name) != digest:
+            try:
+                check(path)
+            except ValueError as exc:
+                reason = str(exc)
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            note(f"cached file is unusable, fetching again: {reason}")
+            _remove(path)
+            to_fetch.append(name)
+    return to_fetch
+
+
+def _fetch_all(to_fetch, fetch, max_workers: int, result: DownloadResult, note) -> None:
+    """Fetch the files ``to_fetch`` (``fetch(name)`` -> (SHA-256, reason)) in parallel, into ``result``."""
+    if not to_fetch:
+        return
+    with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
+        for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
+            if reason is None:
+                result.sha256[name] = digest
+                result.n_downloaded += 1
+            else:
+                result.failed[name] = reason
+                result.n_failed += 1
+                note(f"FAILED {name}: {reason}")
+
+
+def _read_cached(directory: Path, names, recorded: dict, check, result: DownloadResult, note) -> None:
+    """Offline: each file present and with the SHA-256 recorded (else passing ``check``) counts, the others fail."""
+    for name in names:
+        path = directory / name
+        reason = None
+        if not path.is_file():
+            reason = "missing from the cache"
+        else:
+            digest = _sha256(path)
+            if recorded[name] != digest:
+                try:
+                    check(path)
+                except ValueError as exc:
+                    reason = f"damaged in the cache: {exc}"
+        if reason is None:
+            result.sha256[name] = digest
+            result.n_cached += 1
+        else:
+            result.failed[name] = reason
+            result.n_failed += 1
+            note(f"FAILED {name}: {reason}")
+
+
+def _fetch_index(client: _Client, url: str) -> str:
+    """One GET of an archive folder's listing, decoded (its charset, else UTF-8)."""
+    blocks = []
+    _, headers = client.get(url, blocks.append)
+    charset = headers.get_content_charset() or "utf-8"
+    try:
+        codecs.lookup(charset)
+    except LookupError:  # a charset Python does not know
+        charset = "utf-8"
+    return b"".join(blocks).decode(charset, errors="replace")
+
+
 def _list_target(client: _Client, kic: int, url: str, note, result) -> list[str]:
     """Long-cadence file names in the star's archive directory."""
-
-    def fetch_index() -> str:
-        blocks = []
-        _, headers = client.get(url, blocks.append)
-        charset = headers.get_content_charset() or "utf-8"
-        try:
-            codecs.lookup(charset)
-        except LookupError:  # a charset Python does not know
-            charset = "utf-8"
-        return b"".join(blocks).decode(charset, errors="replace")
-
     try:
-        html = client.with_retries(f"listing {url}", fetch_index)
+        html = client.with_retries(f"listing {url}", functools.partial(_fetch_index, client, url))
     except urllib.error.HTTPError as exc:
         if exc.code == 404:
             raise DownloadError(f"no Kepler long-cadence data for KIC {kic} at {url} (HTTP 404)", result)
@@ -1521,16 +1559,8 @@ max_backoff, stale_part_age, offline
     directory = Path(cache_dir) / f"tic{tic_int:016d}"
     result = DownloadResult(kic=None, url=tess_sector_url(tic_int, wanted_sectors[0], wanted_products[0],
                                                           tess_base_url, hlsp_base_url), tic=tic_int)
-    sink = _make_sink(log)
-
-    def note(message: str) -> None:
-        message = f"{label}: {message}"
-        result.messages.append(message)
-        sink(message)
-
-    max_workers = int(max_workers)
-    if max_workers < 1:
-        raise ValueError("max_workers must be >= 1")
+    note = _make_note(result, label, log)
+    max_workers = _check_workers(max_workers)
     manifest = None if refresh else _read_manifest(directory, _ANY_TESS_NAME)
     covered = bool(manifest and manifest.get("complete")
                    and set(wanted_sectors) <= set(manifest.get("sectors_searched", []))
@@ -1540,13 +1570,8 @@ max_backoff, stale_part_age, offline
             raise ValueError("refresh lists the archive again, which offline mode cannot do")
         return _tess_from_cache(directory, manifest, covered, result, note, allow_partial, wanted_sectors)
 
-    client = _Client(timeout, retries, backoff, note, deadline=deadline, max_file_mb=max_file_mb,
-                     max_backoff=max_backoff)
-    if float(stale_part_age) < 0:
-        raise ValueError("stale_part_age must be >= 0")
-    removed = clean_stale_parts(directory, float(stale_part_age))
-    if removed:
-        note(f"removed {len(removed)} stale temporary file(s) of killed downloads: {', '.join(removed)}")
+    client = _online_client(directory, note, timeout, retries, backoff, deadline, max_file_mb, max_backoff,
+                            stale_part_age)
 
     if covered:
         urls = {n: u for n, u in manifest["urls"].items() if int(manifest["file_sectors"][n]) in wanted_sectors}
@@ -1562,40 +1587,12 @@ max_backoff, stale_part_age, offline
     names = sorted(urls)
 
     directory.mkdir(parents=True, exist_ok=True)
-    to_fetch = []
-    for name in names:
-        path = directory / name
-        if not path.is_file():
-            to_fetch.append(name)
-            continue
-        digest = _sha256(path)
-        reason = None
-        if known.get(name) != digest:
-            try:
-                check_tess_fits(path)
-            except ValueError as exc:
-                reason = str(exc)
-        if reason is None:
-            result.sha256[name] = digest
-            result.n_cached += 1
-        else:
-            note(f"cached file is unusable, fetching again: {reason}")
-            _remove(path)
-            to_fetch.append(name)
+    to_fetch = _keep_cached(directory, names, known, check_tess_fits, result, note)
 
-    if to_fetch:
-        def fetch(name):
-            return _fetch_verified(client, urls[name], directory, note, name, check_tess_fits)
+    def fetch(name):
+        return _fetch_verified(client, urls[name], directory, note, name, check_tess_fits)
 
-        with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
-            for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
-                if reason is None:
-                    result.sha256[name] = digest
-                    result.n_downloaded += 1
-                else:
-                    result.failed[name] = reason
-                    result.n_failed += 1
-                    note(f"FAILED {name}: {reason}")
+    _fetch_all(to_fetch, fetch, max_workers, result, note)
 
     result.paths = [directory / n for n in names if n in result.sha256]
     result.sectors = {s: found[s] for s in sorted(found)}
@@ -1626,21 +1623,11 @@ max_backoff, stale_part_age, offline
 def _list_tess(client, tic, sectors, products, base_url, hlsp_base_url, fast, max_workers, note, result):
     """List the star's folders sector by sector: {name: folder url}, {sector: product}, {name: sector}."""
 
-    def fetch_index(url) -> str:
-        blocks = []
-        _, headers = client.get(url, blocks.append)
-        charset = headers.get_content_charset() or "utf-8"
-        try:
-            codecs.lookup(charset)
-        except LookupError:
-            charset = "utf-8"
-        return b"".join(blocks).decode(charset, errors="replace")
-
     def one_sector(sector):
         for product in products:
             url = tess_sector_url(tic, sector, product, base_url, hlsp_base_url)
             try:
-                html = client.with_retries(f"listing {url}", functools.partial(fetch_index, url))
+                html = client.with_retries(f"listing {url}", functools.partial(_fetch_index, client, url))
             except urllib.error.HTTPError as exc:
                 if exc.code == 404:
                     continue
@@ -1683,25 +1670,7 @@ def _tess_from_cache(directory, manifest, covered, result, note, allow_partial, 
         raise DownloadError(f"{label}: not in the cache {directory}: its last download was incomplete or searched "
                             f"other sectors or products ({MANIFEST_NAME} says so): {advice}", result)
     names = sorted(n for n in manifest["files"] if int(manifest["file_sectors"][n]) in sectors)
-    for name in names:
-        path = directory / name
-        reason = None
-        if not path.is_file():
-            reason = "missing from the cache"
-        else:
-            digest = _sha256(path)
-            if manifest["files"][name] != digest:
-                try:
-                    check_tess_fits(path)
-                except ValueError as exc:
-                    reason = f"damaged in the cache: {exc}"
-        if reason is None:
-            result.sha256[name] = digest
-            result.n_cached += 1
-        else:
-            result.failed[name] = reason
-            result.n_failed += 1
-            note(f"FAILED {name}: {reason}")
+    _read_cached(directory, names, manifest["files"], check_tess_fits, result, note)
     result.paths = [directory / n for n in names if n in result.sha256]
     result.sectors = {int(s): p for s, p in manifest["sectors"].items() if int(s) in sectors}
     note(f"offline: {len(result.paths)} of {len(names)} light-curve files read from the cache ({directory})")
