@@ -98,11 +98,51 @@ def cadence_index(time, cadence=KEPLER_LC_CADENCE):
 
 
 def _edge_value(index, values):
-    """Value at the first point of a straight line fitted to the given points."""
-    if index.size < 2:
-        return float(values[0])
+    """Value at the first point of a straight line fitted to the given points.
+
+    Points that all share one cadence number (data sampled faster than the
+    grid) give their mean: a straight line through one abscissa is undefined,
+    and ``numpy.polyfit`` turned it into NaN and then "SVD did not converge"
+    (issue 20: every 1-min light curve failed this way).
+    """
+    if index.size < 2 or np.all(index == index[0]):
+        return float(np.mean(values))
     slope, intercept = np.polyfit(index - index[0], values, 1)
     return float(intercept)
+
+
+def grid_step(time, cadence):
+    """The cadence grid [d] a piece of a light curve is filtered on.
+
+    The piece's cadence (:func:`phasemod.photometry.cadence.piece_cadences`)
+    unless the data are sampled more than twice as fast: a cadence that is not
+    one of :data:`phasemod.photometry.cadence.KNOWN_CADENCES` (1-min ground or
+    space photometry at exactly 60 s, irregular time stamps) is taken there
+    for Kepler long cadence, and filtering 1-min data on a 29.4-min grid
+    would average ~30 points into each cell.  Such a piece is filtered on its
+    own median time step instead, at least its span over four times its
+    points (so the grid never has more than ~4 cells per point, whatever
+    the time stamps).  Kepler and TESS pieces keep their cadence exactly.
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Time stamps of one piece [d], increasing.
+    cadence : float
+        Its cadence [d].
+
+    Returns
+    -------
+    float
+        The grid step [d].
+    """
+    steps = np.diff(time)
+    if steps.size == 0:
+        return cadence
+    median = float(np.median(steps))
+    if not 0 < median < 0.5 * cadence:
+        return cadence
+    return max(median, float(time[-1] - time[0]) / (4.0 * time.size))
 
 
 def _normalised_lowpass(values, index, kernel, n_edge=5):
@@ -146,8 +186,9 @@ def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect
     cadence : float, optional
         Sampling interval [d]; by default each piece's own
         (:func:`phasemod.photometry.cadence.piece_cadences`: Kepler long cadence,
-        or a TESS sector's 20 s to 30 min), so a mixed-cadence light curve is
-        filtered piece by piece on its own grid.
+        or a TESS sector's 20 s to 30 min; data sampled faster than any known
+        cadence on their own median step, :func:`grid_step`), so a
+        mixed-cadence light curve is filtered piece by piece on its own grid.
     max_gap : float, optional
         Gaps longer than this [d] split the light curve into pieces filtered
         separately, so that nothing leaks across quarter boundaries.
@@ -163,9 +204,17 @@ def highpass(time, flux, cutoff=FILTER["cutoff"], width=FILTER["width"], protect
         raise ValueError("time and flux must be 1-d arrays of the same length")
     if time.size < 3:
         raise ValueError("need at least 3 points to filter")
+    bad = int(np.count_nonzero(~np.isfinite(time)) + np.count_nonzero(~np.isfinite(flux)))
+    if bad:
+        raise ValueError(f"{bad} time or flux values are NaN or infinite (drop them before filtering)")
+    if np.any(np.diff(time) < 0):
+        raise ValueError("time stamps must be increasing")
     residual = flux if protect is None else flux - np.asarray(protect, dtype=float)
     pieces = piece_bounds(time, max_gap)
-    steps = [cadence] * len(pieces) if cadence is not None else piece_cadences(time, max_gap)
+    if cadence is not None:
+        steps = [cadence] * len(pieces)
+    else:
+        steps = [grid_step(time[piece], step) for piece, step in zip(pieces, piece_cadences(time, max_gap))]
     kernels = {}
     out = np.empty_like(flux)
     for piece, step in zip(pieces, steps):
