@@ -82,24 +82,42 @@ FLUX_COLUMNS = {"pdcsap": ("PDCSAP_FLUX", "ap_corr_flux"), "sap": ("SAP_FLUX", "
 _SHORT_CADENCE_MAX_STEP = 0.005
 
 
-def resolve_bitmask(quality_bitmask) -> int:
-    """Turn ``quality_bitmask`` (int or 'default' / 'none' / 'all') into an int."""
+def parse_bitmask(quality_bitmask, named: dict, setting: str = "quality_bitmask") -> int:
+    """A quality bitmask given as an int, digits or one of the names of ``named``, as an int.
+
+    Parameters
+    ----------
+    quality_bitmask : int or str
+        The value.
+    named : dict
+        Name -> bitmask (the mission's, e.g. :data:`NAMED_BITMASKS`).
+    setting : str, optional
+        The setting's name in error messages.
+
+    Raises
+    ------
+    IngestError
+        An unknown name, not an integer, or negative.
+    """
     if isinstance(quality_bitmask, str):
         key = quality_bitmask.strip().lower()
         if key.isdigit():
             return int(key)
-        if key not in NAMED_BITMASKS:
-            raise IngestError(
-                f"quality_bitmask {quality_bitmask!r}: use an integer or one of {sorted(NAMED_BITMASKS)}"
-            )
-        return NAMED_BITMASKS[key]
+        if key not in named:
+            raise IngestError(f"{setting} {quality_bitmask!r}: use an integer or one of {sorted(named)}")
+        return named[key]
     try:
         value = int(quality_bitmask)
     except (TypeError, ValueError):
-        raise IngestError(f"quality_bitmask {quality_bitmask!r} is not an integer") from None
+        raise IngestError(f"{setting} {quality_bitmask!r} is not an integer") from None
     if value < 0:
-        raise IngestError(f"quality_bitmask must be non-negative, got {value}")
+        raise IngestError(f"{setting} must be non-negative, got {value}")
     return value
+
+
+def resolve_bitmask(quality_bitmask) -> int:
+    """Turn ``quality_bitmask`` (int or 'default' / 'none' / 'all') into an int."""
+    return parse_bitmask(quality_bitmask, NAMED_BITMASKS)
 
 
 def resolve_flux_column(flux_column: str) -> str:
@@ -203,14 +221,25 @@ def _open(path: Path, max_bytes: int):
 open_fits = _open
 
 
-def _header_int(headers, key):
+def header_value(headers, key, kind=float):
+    """The first of ``headers`` that has ``key`` (not blank): its value as ``kind``; None where missing or not one.
+
+    A float that is not finite counts as missing.
+    """
     for header in headers:
         if key in header and header[key] not in (None, ""):
             try:
-                return int(str(header[key]).strip())
+                value = kind(str(header[key]).strip())
             except ValueError:
                 return None
+            if kind is float and not np.isfinite(value):
+                return None
+            return value
     return None
+
+
+def _header_int(headers, key):
+    return header_value(headers, key, int)
 
 
 def _header_float(header, key):
@@ -231,8 +260,13 @@ def _star_keys(primary) -> dict:
             "kepmag": _header_float(primary, "KEPMAG")}
 
 
-def _check_monotonic(path: Path, time: np.ndarray, unit: str) -> None:
-    """A quarter's finite time stamps must strictly increase (NaN stamps are gaps)."""
+def check_monotonic(path: Path, time: np.ndarray, unit: str, piece: str = "Kepler quarter",
+                    mission: str = "Kepler") -> None:
+    """A file's finite time stamps must strictly increase (NaN stamps are gaps).
+
+    ``unit`` names the time column in the message, ``piece`` (a Kepler quarter, a TESS sector)
+    and ``mission`` what the file should have been.
+    """
     finite = np.flatnonzero(np.isfinite(time))
     step = np.diff(time[finite])
     bad = np.flatnonzero(step <= 0)
@@ -240,9 +274,38 @@ def _check_monotonic(path: Path, time: np.ndarray, unit: str) -> None:
         i, j = finite[bad[0]], finite[bad[0] + 1]
         raise IngestError(
             f"{path}: time stamps are not increasing: row {j + 1} ({unit} {time[j]:.6f}) follows "
-            f"row {i + 1} ({unit} {time[i]:.6f}); {bad.size} such step(s). A Kepler quarter must be "
-            "in time order, so the file is corrupt or not a Kepler light curve"
+            f"row {i + 1} ({unit} {time[i]:.6f}); {bad.size} such step(s). A {piece} must be "
+            f"in time order, so the file is corrupt or not a {mission} light curve"
         )
+
+
+def check_time_header(path: Path, header, notes: list) -> None:
+    """``TIMEUNIT`` must be days (an error otherwise); a ``TIMESYS`` other than TDB is noted."""
+    unit = str(header.get("TIMEUNIT", "d")).strip().lower()
+    if unit not in ("d", "day", "days"):
+        raise IngestError(f"{path}: TIMEUNIT is {header.get('TIMEUNIT')!r}; expected 'd' (days)")
+    timesys = str(header.get("TIMESYS", "TDB")).strip().upper()
+    if timesys != "TDB":
+        notes.append(f"TIMESYS is {timesys!r}, not TDB; times used as given")
+
+
+def flux_error(data, names: dict, err_options, n_rows: int, notes: list):
+    """The first of the error columns ``err_options`` the table has: (values, column name); NaN and None if none."""
+    err_name = next((names[c] for c in err_options if c in names), None)
+    if err_name is None:
+        notes.append(f"no {'/'.join(err_options)} column; flux_err set to NaN")
+        return np.full(n_rows, np.nan), None
+    return np.asarray(data[err_name], dtype="float64"), err_name
+
+
+def flag_counts(quality: np.ndarray, bitmask: int, flags) -> dict:
+    """Cadences flagged by each bit of ``flags`` that ``bitmask`` masks (bits that occur only), as {str(bit): n}."""
+    out = {}
+    for bit in flags:
+        n = int(((quality & bit) != 0).sum())
+        if n and bit & bitmask:
+            out[str(bit)] = n
+    return out
 
 
 def read_kepler_fits(path, flux_column: str = "pdcsap", quality_bitmask=DEFAULT_QUALITY_BITMASK,
@@ -331,14 +394,43 @@ def _columns(path: Path, table, wanted: dict) -> dict:
     return out
 
 
-def _finish(path, time_cat, flux, err, flagged, quarter, record, n_rows) -> Series:
-    """Drop flagged and non-finite points, normalise to the median, build the Series."""
-    dropped = {"quality_flag": int(flagged.sum())}
+def check_not_all_flagged(path, flagged: np.ndarray, n_rows: int, bitmask, setting: str = "quality_bitmask"):
+    """An error where every one of a file's ``n_rows`` cadences is flagged."""
     if n_rows and flagged.all():
         raise IngestError(
             f"{path}: every one of the {n_rows} cadences is flagged by quality bitmask "
-            f"{record.get('quality_bitmask')}; nothing to read (try a smaller quality_bitmask)"
+            f"{bitmask}; nothing to read (try a smaller {setting})"
         )
+
+
+def finish_series(path, time_cat, flux, err, flagged, quarter, record, n_rows, **columns) -> Series:
+    """Drop flagged and non-finite points, normalise to the median [mmag], build the Series.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file (messages).
+    time_cat : numpy.ndarray
+        Times [BJD - 2400000].
+    flux, err : numpy.ndarray
+        The flux column and its error (any unit; normalised here).
+    flagged : numpy.ndarray of bool
+        Cadences masked by the quality bitmask.
+    quarter : int or None
+        The file's Kepler quarter (None: from the times; TESS: -1).
+    record : dict
+        The provenance record; gets ``n_rows``, ``n_kept``, ``median_flux``.
+    n_rows : int
+        Rows of the table.
+    **columns
+        Per-point arrays of the file's ``n_rows`` rows (TESS ``sector``, ``cadence``), kept where the points are.
+
+    Raises
+    ------
+    IngestError
+        No unflagged point with finite time and flux; median flux <= 0.
+    """
+    dropped = {"quality_flag": int(flagged.sum())}
     finite = np.isfinite(time_cat) & np.isfinite(flux)
     keep = finite & ~flagged
     dropped["non_finite"] = int((~finite & ~flagged).sum())
@@ -364,7 +456,13 @@ def _finish(path, time_cat, flux, err, flagged, quarter, record, n_rows) -> Seri
         record=record,
         dropped=dropped,
         n_rows=int(n_rows),
+        **{name: np.asarray(values)[keep] for name, values in columns.items()},
     )
+
+
+def _finish(path, time_cat, flux, err, flagged, quarter, record, n_rows) -> Series:
+    check_not_all_flagged(path, flagged, n_rows, record.get("quality_bitmask"))
+    return finish_series(path, time_cat, flux, err, flagged, quarter, record, n_rows)
 
 
 def _cadence_of(headers, time, path) -> str:
@@ -394,13 +492,7 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
     if n_rows == 0:
         raise IngestError(f"{path}: the LIGHTCURVE table has no rows")
     notes = []
-
-    unit = str(header.get("TIMEUNIT", "d")).strip().lower()
-    if unit not in ("d", "day", "days"):
-        raise IngestError(f"{path}: TIMEUNIT is {header.get('TIMEUNIT')!r}; expected 'd' (days)")
-    timesys = str(header.get("TIMESYS", "TDB")).strip().upper()
-    if timesys != "TDB":
-        notes.append(f"TIMESYS is {timesys!r}, not TDB; times used as given")
+    check_time_header(path, header, notes)
     bjdrefi = _header_int([header, primary], "BJDREFI")
     if bjdrefi is None:
         bjdrefi = int(BKJD_OFFSET)
@@ -408,14 +500,9 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
     bjdreff = float(header.get("BJDREFF", primary.get("BJDREFF", 0.0)) or 0.0)
 
     time = np.asarray(data[cols["time"]], dtype="float64")
-    _check_monotonic(path, time, "TIME")
+    check_monotonic(path, time, "TIME")
     flux = np.asarray(data[cols["flux"]], dtype="float64")
-    err_name = names.get(flux_name + "_ERR")
-    if err_name is None:
-        err = np.full(n_rows, np.nan)
-        notes.append(f"no {flux_name}_ERR column; flux_err set to NaN")
-    else:
-        err = np.asarray(data[err_name], dtype="float64")
+    err, _ = flux_error(data, names, [flux_name + "_ERR"], n_rows, notes)
     quality = np.asarray(data[cols["quality"]]).astype("int64")
     flagged = (quality & bitmask) != 0
 
@@ -425,11 +512,6 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
     # Offsets added in this order keep float64 precision: ~1e-9 d.
     time_cat = (float(bjdrefi) - BJD_REFERENCE) + bjdreff + time
 
-    flag_counts = {}
-    for bit, meaning in KEPLER_QUALITY_FLAGS.items():
-        n = int(((quality & bit) != 0).sum())
-        if n and bit & bitmask:
-            flag_counts[str(bit)] = n
     record = {
         "format": "kepler_fits",
         "layout": "modern",
@@ -439,7 +521,7 @@ def _read_modern(path: Path, primary, table, key: str, bitmask: int) -> Series:
         "cadence": _cadence_of([primary, header], time, path),
         "flux_column": cols["flux"],
         "quality_bitmask": bitmask,
-        "flagged_by_bit": flag_counts,
+        "flagged_by_bit": flag_counts(quality, bitmask, KEPLER_QUALITY_FLAGS),
         "notes": notes,
     }
     return _finish(path, time_cat, flux, err, flagged, quarter, record, n_rows)
@@ -471,7 +553,7 @@ def _read_legacy(path: Path, primary, table, key: str) -> Series:
             f"{finite.min() if finite.size else 'none'}..{finite.max() if finite.size else ''} are not "
             "JD - 2400000 as that layout documents; refusing to guess the time convention"
         )
-    _check_monotonic(path, barytime, "barytime")
+    check_monotonic(path, barytime, "barytime")
     # barytime is a barycentric JD on the UTC scale; modern files use TDB.
     offset_s = _tdb_minus_utc(float(np.median(finite)) + BJD_REFERENCE)
     time_cat = barytime + offset_s / DAY

@@ -39,7 +39,17 @@ from astropy.io import fits
 from phasemod.constants import BJD_REFERENCE, BTJD_OFFSET, DAY
 from phasemod.io.errors import IngestError, Series
 from phasemod.io.fits_structure import DEFAULT_MAX_FILE_MB, max_bytes_of, read_fits_headers
-from phasemod.io.kepler_fits import open_fits
+from phasemod.io.kepler_fits import (
+    check_monotonic,
+    check_not_all_flagged,
+    check_time_header,
+    finish_series,
+    flag_counts,
+    flux_error,
+    header_value,
+    open_fits,
+    parse_bitmask,
+)
 
 __all__ = [
     "TESS_QUALITY_FLAGS",
@@ -98,21 +108,7 @@ _FLUX = {"pdcsap": "PDCSAP_FLUX", "sap": "SAP_FLUX"}
 
 def resolve_tess_bitmask(quality_bitmask) -> int:
     """``quality_bitmask`` (int or 'default' / 'hard' / 'hardest' / 'none') as an int."""
-    if isinstance(quality_bitmask, str):
-        key = quality_bitmask.strip().lower()
-        if key.isdigit():
-            return int(key)
-        if key not in TESS_NAMED_BITMASKS:
-            raise IngestError(f"tess_quality_bitmask {quality_bitmask!r}: use an integer or one of "
-                              f"{sorted(TESS_NAMED_BITMASKS)}")
-        return TESS_NAMED_BITMASKS[key]
-    try:
-        value = int(quality_bitmask)
-    except (TypeError, ValueError):
-        raise IngestError(f"tess_quality_bitmask {quality_bitmask!r} is not an integer") from None
-    if value < 0:
-        raise IngestError(f"tess_quality_bitmask must be non-negative, got {value}")
-    return value
+    return parse_bitmask(quality_bitmask, TESS_NAMED_BITMASKS, "tess_quality_bitmask")
 
 
 def _resolve_qlp(choice) -> str:
@@ -135,19 +131,6 @@ def is_tess_fits(path) -> bool:
     except Exception:  # unreadable: the Kepler reader reports it
         return False
     return False
-
-
-def _header_value(headers, key, kind=float):
-    for header in headers:
-        if key in header and header[key] not in (None, ""):
-            try:
-                value = kind(str(header[key]).strip())
-            except ValueError:
-                return None
-            if kind is float and not np.isfinite(value):
-                return None
-            return value
-    return None
 
 
 def _product(path: Path, primary, names) -> str:
@@ -229,7 +212,7 @@ def _read(path: Path, primary, table, key: str, qlp_key: str, bitmask: int) -> S
     header = table.header
     names = {c.upper(): c for c in table.columns.names}
     product = _product(path, primary, names)
-    sector = _header_value([primary, header], "SECTOR", int)
+    sector = header_value([primary, header], "SECTOR", int)
     notes = []
     if product == "qlp":
         late = sector is not None and sector >= 56
@@ -249,42 +232,26 @@ def _read(path: Path, primary, table, key: str, qlp_key: str, bitmask: int) -> S
     if n_rows == 0:
         raise IngestError(f"{path}: the LIGHTCURVE table has no rows")
 
-    unit = str(header.get("TIMEUNIT", "d")).strip().lower()
-    if unit not in ("d", "day", "days"):
-        raise IngestError(f"{path}: TIMEUNIT is {header.get('TIMEUNIT')!r}; expected 'd' (days)")
-    timesys = str(header.get("TIMESYS", "TDB")).strip().upper()
-    if timesys != "TDB":
-        notes.append(f"TIMESYS is {timesys!r}, not TDB; times used as given")
-    bjdrefi = _header_value([header, primary], "BJDREFI", int)
+    check_time_header(path, header, notes)
+    bjdrefi = header_value([header, primary], "BJDREFI", int)
     if bjdrefi is None:
         bjdrefi = int(BTJD_OFFSET)
         notes.append("no BJDREFI in the header; assumed 2457000 (BTJD, the TESS convention)")
     elif bjdrefi != int(BTJD_OFFSET):
         raise IngestError(f"{path}: TESS file with BJDREFI = {bjdrefi}, not 2457000 (BTJD); refusing to guess "
                           "the time convention")
-    bjdreff = _header_value([header, primary], "BJDREFF", float) or 0.0
+    bjdreff = header_value([header, primary], "BJDREFF", float) or 0.0
 
     time = np.asarray(data[names["TIME"]], dtype="float64")
+    check_monotonic(path, time, "BTJD", "TESS sector", "TESS")
     finite_t = np.flatnonzero(np.isfinite(time))
-    bad = np.flatnonzero(np.diff(time[finite_t]) <= 0)
-    if bad.size:
-        j = finite_t[bad[0] + 1]
-        raise IngestError(f"{path}: time stamps are not increasing at row {j + 1} (BTJD {time[j]:.6f}); "
-                          f"{bad.size} such step(s): the file is corrupt or not a TESS light curve")
     flux = np.asarray(data[names[flux_name]], dtype="float64")
-    err_name = next((names[c] for c in err_options if c in names), None)
-    if err_name is None:
-        err = np.full(n_rows, np.nan)
-        notes.append(f"no {'/'.join(err_options)} column; flux_err set to NaN")
-    else:
-        err = np.asarray(data[err_name], dtype="float64")
+    err, err_name = flux_error(data, names, err_options, n_rows, notes)
     quality = np.asarray(data[names["QUALITY"]]).astype("int64")
     flagged = (quality & bitmask) != 0
-    if flagged.all():
-        raise IngestError(f"{path}: every one of the {n_rows} cadences is flagged by quality bitmask "
-                          f"{bitmask}; nothing to read (try a smaller tess_quality_bitmask)")
+    check_not_all_flagged(path, flagged, n_rows, bitmask, "tess_quality_bitmask")
 
-    timedel = _header_value([header, primary], "TIMEDEL", float)
+    timedel = header_value([header, primary], "TIMEDEL", float)
     steps = np.diff(time[finite_t])
     if timedel is not None and timedel > 0:
         cadence_s = timedel * DAY
@@ -297,51 +264,28 @@ def _read(path: Path, primary, table, key: str, qlp_key: str, bitmask: int) -> S
     nyquist = 0.5 * DAY / cadence_s if cadence_s > 0 else None
 
     time_cat = (float(bjdrefi) - BJD_REFERENCE) + bjdreff + time
-    finite = np.isfinite(time_cat) & np.isfinite(flux)
-    keep = finite & ~flagged
-    if not keep.any():
-        raise IngestError(f"{path}: all {int((~flagged).sum())} unflagged cadences have NaN time or "
-                          f"{flux_name}; nothing to read")
-    median = float(np.median(flux[keep]))
-    if not median > 0:
-        raise IngestError(f"{path}: median {flux_name} is {median:g} (must be > 0 to normalise)")
-    flag_counts = {str(bit): int(((quality & bit) != 0).sum()) for bit in TESS_QUALITY_FLAGS
-                   if bit & bitmask and ((quality & bit) != 0).any()}
-    n_keep = int(keep.sum())
     record = {
         "format": "tess_fits",
         "layout": product,
         "product": product,
-        "tic_id": _header_value([primary, header], "TICID", int),
+        "tic_id": header_value([primary, header], "TICID", int),
         "sector": sector,
-        "camera": _header_value([primary, header], "CAMERA", int),
-        "ccd": _header_value([primary, header], "CCD", int),
-        "ra_obj": _header_value([primary], "RA_OBJ"),
-        "dec_obj": _header_value([primary], "DEC_OBJ"),
-        "tessmag": _header_value([primary], "TESSMAG"),
+        "camera": header_value([primary, header], "CAMERA", int),
+        "ccd": header_value([primary, header], "CCD", int),
+        "ra_obj": header_value([primary], "RA_OBJ"),
+        "dec_obj": header_value([primary], "DEC_OBJ"),
+        "tessmag": header_value([primary], "TESSMAG"),
         "cadence_s": cadence_s,
         "nyquist": nyquist,
         "flux_column": flux_name,
         "flux_err_column": err_name,
         "quality_bitmask": bitmask,
-        "flagged_by_bit": flag_counts,
-        "n_rows": int(n_rows),
-        "n_kept": n_keep,
-        "median_flux": median,
+        "flagged_by_bit": flag_counts(quality, bitmask, TESS_QUALITY_FLAGS),
         "notes": notes,
     }
-    err = np.where(np.isfinite(err), err, np.nan)
-    return Series(
-        time=time_cat[keep],
-        flux=1e3 * (flux[keep] / median - 1.0),
-        flux_err=1e3 * err[keep] / median,
-        quarter=np.full(n_keep, -1, dtype="int16"),
-        record=record,
-        dropped={"quality_flag": int(flagged.sum()), "non_finite": int((~finite & ~flagged).sum())},
-        n_rows=int(n_rows),
-        sector=np.full(n_keep, -1 if sector is None else sector, dtype="int16"),
-        cadence=np.full(n_keep, cadence_s),
-    )
+    return finish_series(path, time_cat, flux, err, flagged, -1, record, n_rows,
+                         sector=np.full(n_rows, -1 if sector is None else sector, dtype="int16"),
+                         cadence=np.full(n_rows, cadence_s))
 
 
 def sector_table(lc):
