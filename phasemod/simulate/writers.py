@@ -104,6 +104,59 @@ def _quarters(lc: pd.DataFrame) -> np.ndarray:
     return q
 
 
+def _draw_quality(quality, n: int, rng, flag_fraction: float, flag_bits, nan_fraction: float):
+    """Quality flags of the ``n`` points (given, or ``flag_fraction`` of them drawn from ``flag_bits``) and the
+    unflagged points whose flux is NaN (``nan_fraction``): (quality, gapped)."""
+    if quality is not None:
+        quality = np.asarray(quality, dtype="int64")
+        if quality.shape != (n,):
+            raise ValueError(f"quality must have one value per point ({n}), got shape {quality.shape}")
+    else:
+        quality = np.zeros(n, dtype="int64")
+        flagged = rng.random(n) < flag_fraction
+        quality[flagged] = rng.choice(np.asarray(flag_bits, dtype="int64"), size=int(flagged.sum()))
+    gapped = (rng.random(n) < nan_fraction) & (quality == 0)
+    return quality, gapped
+
+
+def _star_keys(header, ra, dec, mag, mag_key: str, mag_comment: str) -> None:
+    """``RA_OBJ``, ``DEC_OBJ`` [deg] and the magnitude keyword, each where given."""
+    for key, value, comment in (("RA_OBJ", ra, "[deg] right ascension"),
+                                ("DEC_OBJ", dec, "[deg] declination"),
+                                (mag_key, mag, mag_comment)):
+        if value is not None:
+            header[key] = (float(value), comment)
+
+
+def _time_keys(header, t, step: float, bjdrefi: int, timesys: str, ref: str, start: str) -> None:
+    """The light-curve table's time keywords (TIMEREF ... TIMEDEL) of times ``t`` [d from BJDREFI] and cadence ``step`` [d].
+
+    ``timesys``, ``ref`` and ``start`` are the mission's comments of TIMESYS, of BJDREFI/BJDREFF
+    (the reference's name) and of TSTART/TSTOP (the time's name).
+    """
+    header["TIMEREF"] = ("SOLARSYSTEM", "barycentric correction applied to times")
+    header["TASSIGN"] = ("SPACECRAFT", "where time is assigned")
+    header["TIMESYS"] = ("TDB", timesys)
+    header["BJDREFI"] = (int(bjdrefi), f"integer part of {ref} reference date")
+    header["BJDREFF"] = (0.0, f"fraction of the day in {ref} reference date")
+    header["TIMEUNIT"] = ("d", "time unit for TIME, TSTART and TSTOP")
+    header["TSTART"] = (float(t.min()), f"observation start time in {start}")
+    header["TSTOP"] = (float(t.max()), f"observation stop time in {start}")
+    header["TELAPSE"] = (float(t.max() - t.min()), "[d] TSTOP - TSTART")
+    header["TIMEDEL"] = (step, "[d] time resolution of data")
+
+
+def _write_hdus(hdus, path: Path, checksum: bool) -> None:
+    """Write a FITS file atomically (a temporary file renamed onto ``path``)."""
+    tmp = _atomic(path)
+    try:
+        fits.HDUList(hdus).writeto(tmp, overwrite=True, checksum=checksum)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_kepler_fits(
     lc: pd.DataFrame,
     directory,
@@ -186,16 +239,7 @@ def write_kepler_fits(
     directory = Path(directory)
     n = len(lc)
     rng = target_rng(seed, f"KIC {kic}", "write_kepler_fits")
-
-    if quality is not None:
-        quality = np.asarray(quality, dtype="int64")
-        if quality.shape != (n,):
-            raise ValueError(f"quality must have one value per point ({n}), got shape {quality.shape}")
-    else:
-        quality = np.zeros(n, dtype="int64")
-        flagged = rng.random(n) < flag_fraction
-        quality[flagged] = rng.choice(np.asarray(flag_bits, dtype="int64"), size=int(flagged.sum()))
-    gapped = (rng.random(n) < nan_fraction) & (quality == 0)
+    quality, gapped = _draw_quality(quality, n, rng, flag_fraction, flag_bits, nan_fraction)
 
     time_bkjd = lc["time"].to_numpy() - BKJD_TO_CATALOGUE
     pdc = flux_level * (1.0 + 1e-3 * lc["flux"].to_numpy())
@@ -226,11 +270,7 @@ def write_kepler_fits(
         h["KEPLERID"] = (kic, "unique Kepler target identifier")
         h["QUARTER"] = (int(q), "Observing quarter")
         h["OBSMODE"] = (obsmode, "observing mode")
-        for key, value, comment in (("RA_OBJ", ra, "[deg] right ascension"),
-                                    ("DEC_OBJ", dec, "[deg] declination"),
-                                    ("KEPMAG", kepmag, "[mag] Kepler magnitude (Kp)")):
-            if value is not None:
-                h[key] = (float(value), comment)
+        _star_keys(h, ra, dec, kepmag, "KEPMAG", "[mag] Kepler magnitude (Kp)")
         h["MISSION"] = ("Kepler", "mission name")
         h["ORIGIN"] = ("phasemod", "synthetic file (phasemod.simulate.writers)")
         h["CREATOR"] = (f"phasemod {__version__}", "software that wrote this file")
@@ -250,27 +290,12 @@ def write_kepler_fits(
         e["TELESCOP"] = "Kepler"
         e["OBJECT"] = f"KIC {kic}"
         e["KEPLERID"] = kic
-        e["TIMEREF"] = ("SOLARSYSTEM", "barycentric correction applied to times")
-        e["TASSIGN"] = ("SPACECRAFT", "where time is assigned")
-        e["TIMESYS"] = ("TDB", "time system is barycentric JD")
-        e["BJDREFI"] = (int(BKJD_OFFSET), "integer part of BJD reference date")
-        e["BJDREFF"] = (0.0, "fraction of the day in BJD reference date")
-        e["TIMEUNIT"] = ("d", "time unit for TIME, TSTART and TSTOP")
-        e["TSTART"] = (float(t.min()), "observation start time in BJD-BJDREF")
-        e["TSTOP"] = (float(t.max()), "observation stop time in BJD-BJDREF")
-        e["TELAPSE"] = (float(t.max() - t.min()), "[d] TSTOP - TSTART")
-        e["TIMEDEL"] = (step, "[d] time resolution of data")
+        _time_keys(e, t, step, int(BKJD_OFFSET), "time system is barycentric JD", "BJD", "BJD-BJDREF")
         e["OBSMODE"] = (obsmode, "observing mode")
 
         q_stamp = ARCHIVE_TIMESTAMPS[int(q)]
         path = directory / f"kplr{kic:09d}-{q_stamp}_{suffix}.fits"
-        tmp = _atomic(path)
-        try:
-            fits.HDUList([primary, table]).writeto(tmp, overwrite=True, checksum=checksum)
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        _write_hdus([primary, table], path, checksum)
         paths.append(path)
     return paths
 
@@ -490,15 +515,7 @@ def write_tess_fits(
     tic = int(tic)
     directory = Path(directory)
     rng = target_rng(seed, f"TIC {tic}", f"write_tess_fits/{layout}")
-    if quality is not None:
-        quality = np.asarray(quality, dtype="int64")
-        if quality.shape != (n,):
-            raise ValueError(f"quality must have one value per point ({n}), got shape {quality.shape}")
-    else:
-        quality = np.zeros(n, dtype="int64")
-        flagged = rng.random(n) < flag_fraction
-        quality[flagged] = rng.choice(np.asarray(flag_bits, dtype="int64"), size=int(flagged.sum()))
-    gapped = (rng.random(n) < nan_fraction) & (quality == 0)
+    quality, gapped = _draw_quality(quality, n, rng, flag_fraction, flag_bits, nan_fraction)
     time_btjd = lc["time"].to_numpy() - BTJD_TO_CATALOGUE
     rel = 1.0 + 1e-3 * lc["flux"].to_numpy()
     rel_err = 1e-3 * lc["flux_err"].to_numpy()
@@ -524,11 +541,7 @@ def write_tess_fits(
         h["CAMERA"] = (1 + (tic + int(s)) % 4, "Camera number")
         h["CCD"] = (1 + (tic // 4 + int(s)) % 4, "CCD chip number")
         h["ORIGIN"] = ("MIT/QLP" if layout == "qlp" else "NASA/Ames", "institution responsible for file")
-        for key, value, comment in (("RA_OBJ", ra, "[deg] right ascension"),
-                                    ("DEC_OBJ", dec, "[deg] declination"),
-                                    ("TESSMAG", tessmag, "[mag] TESS magnitude")):
-            if value is not None:
-                h[key] = (float(value), comment)
+        _star_keys(h, ra, dec, tessmag, "TESSMAG", "[mag] TESS magnitude")
         # The archive's SPOC files name the exporting module in CREATOR (readers such as lightkurve look for it).
         creator = f"phasemod-{__version__}" + ("" if layout == "qlp" else " LightCurveExporterPipelineModule")
         h["CREATOR"] = (creator, "synthetic file")
@@ -582,28 +595,14 @@ def write_tess_fits(
         hdr["OBJECT"] = f"TIC {tic}"
         hdr["TICID"] = tic
         hdr["SECTOR"] = int(s)
-        hdr["TIMEREF"] = ("SOLARSYSTEM", "barycentric correction applied to times")
-        hdr["TASSIGN"] = ("SPACECRAFT", "where time is assigned")
-        hdr["TIMESYS"] = ("TDB", "time system is Barycentric Dynamical Time (TDB)")
-        hdr["BJDREFI"] = (int(BTJD_OFFSET), "integer part of BTJD reference date")
-        hdr["BJDREFF"] = (0.0, "fraction of the day in BTJD reference date")
-        hdr["TIMEUNIT"] = ("d", "time unit for TIME, TSTART and TSTOP")
-        hdr["TSTART"] = (float(t.min()), "observation start time in BTJD")
-        hdr["TSTOP"] = (float(t.max()), "observation stop time in BTJD")
-        hdr["TELAPSE"] = (float(t.max() - t.min()), "[d] TSTOP - TSTART")
-        hdr["TIMEDEL"] = (step, "[d] time resolution of data")
+        _time_keys(hdr, t, step, int(BTJD_OFFSET), "time system is Barycentric Dynamical Time (TDB)", "BTJD",
+                   "BTJD")
         hdus = [primary, table]
         if layout != "qlp":
             aperture = fits.ImageHDU(np.full((11, 11), 3, dtype="int32"), name="APERTURE")
             aperture.header["TELESCOP"] = "TESS"
             hdus.append(aperture)
         path = directory / tess_file_name(tic, int(s), layout, step_s)
-        tmp = _atomic(path)
-        try:
-            fits.HDUList(hdus).writeto(tmp, overwrite=True, checksum=checksum)
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        _write_hdus(hdus, path, checksum)
         paths.append(path)
     return paths
