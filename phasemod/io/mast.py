@@ -213,24 +213,26 @@ def normalize_kic(kic) -> int:
     strings such as ``"9651065"``, ``"9651065.0"``, ``"KIC 9651065"`` or
     ``"kplr009651065"``.
     """
-    value = kic
-    if isinstance(kic, str):
-        text = re.sub(r"^\s*(kic|kplr)[\s_-]*", "", kic.strip(), flags=re.IGNORECASE)
-        match = _WHOLE.match(text)
-        if not match:
-            raise DownloadError(f"not a Kepler ID: {kic!r}")
-        value = int(match.group(1))
-    else:
-        try:
-            as_float = float(kic)
-        except (TypeError, ValueError):
-            raise DownloadError(f"not a Kepler ID: {kic!r}") from None
-        if as_float != as_float or as_float != int(as_float):
-            raise DownloadError(f"not a Kepler ID: {kic!r}")
-        value = int(as_float)
+    value = _catalogue_id(kic, r"^\s*(kic|kplr)[\s_-]*", "a Kepler ID")
     if not 0 < value < 10**9:
         raise DownloadError(f"Kepler ID out of range (1 to 999999999): {kic!r}")
     return value
+
+
+def _catalogue_id(value, prefix: str, what: str) -> int:
+    """A catalogue number from an int, an integral float or a string with an optional ``prefix`` (a regex)."""
+    if isinstance(value, str):
+        match = _WHOLE.match(re.sub(prefix, "", value.strip(), flags=re.IGNORECASE))
+        if not match:
+            raise DownloadError(f"not {what}: {value!r}")
+        return int(match.group(1))
+    try:
+        as_float = float(value)
+    except (TypeError, ValueError):
+        raise DownloadError(f"not {what}: {value!r}") from None
+    if as_float != as_float or as_float != int(as_float):
+        raise DownloadError(f"not {what}: {value!r}")
+    return int(as_float)
 
 
 def kic9(kic) -> str:
@@ -1395,20 +1397,7 @@ def split_settings(settings: dict) -> tuple[dict, dict]:
 
 def normalize_tic(tic) -> int:
     """A TESS Input Catalog id as a positive int (``261136679``, ``"TIC 261136679"``, ``"261136679.0"``)."""
-    if isinstance(tic, str):
-        text = re.sub(r"^\s*tic[\s_-]*", "", tic.strip(), flags=re.IGNORECASE)
-        match = _WHOLE.match(text)
-        if not match:
-            raise DownloadError(f"not a TIC id: {tic!r}")
-        value = int(match.group(1))
-    else:
-        try:
-            as_float = float(tic)
-        except (TypeError, ValueError):
-            raise DownloadError(f"not a TIC id: {tic!r}") from None
-        if as_float != as_float or as_float != int(as_float):
-            raise DownloadError(f"not a TIC id: {tic!r}")
-        value = int(as_float)
+    value = _catalogue_id(tic, r"^\s*tic[\s_-]*", "a TIC id")
     if not 0 < value < 10**16:
         raise DownloadError(f"TIC id out of range: {tic!r}")
     return value
