@@ -18,6 +18,11 @@ id, ``/data/run#2/lc.txt`` a path), no guessing of missing values (``NA``,
 ``None`` and ``null`` are ids like any other, an empty cell is empty), text
 columns stay text and the numeric columns are parsed explicitly.  Only the
 lines starting with ``#`` *before the header* are documentation and skipped.
+
+Target ids follow one rule, :func:`phasemod.ids.check_target_id` (re-exported
+here with :data:`~phasemod.ids.TARGET_ID_PATTERN` and
+:class:`~phasemod.ids.TargetIdError`): the table is checked with it when
+read, and every stage that names a file after an id checks it again.
 """
 
 from __future__ import annotations
@@ -26,17 +31,18 @@ import dataclasses
 import hashlib
 import io
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from phasemod.ids import TARGET_ID_PATTERN, TargetIdError, check_target_id
 from phasemod.io.mast import DownloadError, normalize_kic
 from phasemod.simulate.lightcurve import StarSpec
 
 __all__ = [
     "TargetsError",
+    "TargetIdError",
     "TARGET_ID_PATTERN",
     "TEXT_COLUMNS",
     "NUMERIC_COLUMNS",
@@ -54,11 +60,6 @@ __all__ = [
     "batch_rv_files",
     "observed_pulsators",
 ]
-
-#: A target id: 1-100 letters, digits, ``_ . + -``; it names files (chains,
-#: figures), so no path separator, no leading ``.`` or ``-`` (hidden files,
-#: command-line options) and no ``..``.
-TARGET_ID_PATTERN = re.compile(r"\A(?!.*\.\.)[A-Za-z0-9_+][A-Za-z0-9_.+-]{0,99}\Z")
 
 #: Columns that are always text (paths, ids, names), never numbers or NaN.
 TEXT_COLUMNS = ("target", "source", "path", "kic", "rv_path", "rv2_path", "time_format", "flux_type",
@@ -85,20 +86,6 @@ _TRUE, _FALSE = {"true", "yes", "1"}, {"false", "no", "0"}
 
 class TargetsError(ValueError):
     """A targets table that the survey cannot run (bad or duplicate ids, unreadable values)."""
-
-
-def check_target_id(target) -> str:
-    """``target`` if it is a valid target id (:data:`TARGET_ID_PATTERN`), else :class:`TargetsError`.
-
-    Every stage that builds a file name from an id checks it here, also when
-    called from Python with ids that never went through :func:`read_targets`.
-    """
-    if not isinstance(target, str) or not TARGET_ID_PATTERN.match(target):
-        raise TargetsError(
-            f"invalid target id {target!r}: ids name files, so they are 1-100 characters of letters, digits "
-            "and _ . + -, not starting with . or - and without .."
-        )
-    return target
 
 
 def _documentation_lines(text: str) -> int:
@@ -154,7 +141,7 @@ def _read_cells(path) -> pd.DataFrame:
     for k, target in enumerate(table["target"]):
         try:
             check_target_id(target)
-        except TargetsError as exc:
+        except TargetIdError as exc:
             raise TargetsError(f"targets table {path}, row {k + 1} (below the header): {exc}") from None
     dup = table["target"].duplicated()
     if dup.any():

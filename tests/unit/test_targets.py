@@ -2,6 +2,7 @@
 
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -10,7 +11,10 @@ import pytest
 from phasemod.config import settings
 from phasemod.survey import stages
 from phasemod.survey.sources import load_target, simulator_spec
+from phasemod import ids
+from phasemod.survey import targets as targets_module
 from phasemod.survey.targets import (
+    TargetIdError,
     TargetsError,
     batch_count,
     batch_members,
@@ -56,7 +60,7 @@ def test_batch_of_is_a_stable_hash_of_the_id_alone():
     assert batch_of("t0", 1) == 0
     # doubling splits each batch in two: b goes to b or b + n
     assert all(batch_of(t, 16) % 8 == batch_of(t, 8) for t in _ids(200))
-    with pytest.raises(TargetsError):
+    with pytest.raises(TargetIdError):
         batch_of("../x", 4)
 
 
@@ -155,7 +159,7 @@ def test_ids_that_could_escape_or_collide_are_refused_naming_the_row(tmp_path, b
     with pytest.raises(TargetsError, match="row 2") as err:
         read_targets(path)
     assert repr(bad) in str(err.value)  # the id as written, never cut at a `#`
-    with pytest.raises(TargetsError, match="invalid target id"):
+    with pytest.raises(TargetIdError, match="invalid target id"):
         check_target_id(bad)
 
 
@@ -165,6 +169,15 @@ def test_x_and_dot_slash_x_or_ids_equal_but_for_case_never_both_pass(tmp_path):
     # KIC1.npz and kic1.npz are one file on a case-insensitive disk (macOS, Windows shares)
     with pytest.raises(TargetsError, match="differ only in case.*'KIC1', 'kic1'"):
         read_targets(_write(tmp_path, "target,source\nKIC1,simulate\nkic1,simulate\n"))
+
+
+def test_one_id_rule_in_one_place():
+    # the survey's table and every other package (the simulator's hare catalogues, the candidate pages)
+    # check ids with the same function: no second copy of the pattern that could drift
+    assert targets_module.check_target_id is ids.check_target_id
+    assert targets_module.TARGET_ID_PATTERN is ids.TARGET_ID_PATTERN
+    source = Path(targets_module.__file__).read_text()
+    assert "re.compile" not in source and "A-Za-z0-9" not in source
 
 
 def test_ordinary_catalogue_names_pass():
