@@ -261,7 +261,8 @@ def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_step
     res = mcmc.sample(problem.log_prob, x0, start.cov, rng, n_steps=n_steps, n_burn=n_burn, max_steps=max_steps,
                       names=problem.names, periodic=problem.periodic, rhat_target=rhat_target,
                       ess_target=ess_target, floor=problem.floor, derived=problem.derived, mixture=mixture,
-                      de_fraction=de_fraction, max_readapt=max_readapt, gate=problem.gate)
+                      de_fraction=de_fraction, max_readapt=max_readapt, gate=problem.gate,
+                      blob_derived=problem.blob_derived)
     chains = problem.physical(res, rng)
     names = list(problem.physical_names)
     summary = summarise_chains(chains, names, columns)

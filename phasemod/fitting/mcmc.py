@@ -357,6 +357,7 @@ def sample(
     archive_size=4000,
     max_readapt=2,
     gate=None,
+    blob_derived=None,
 ):
     """Burn in with pilot blocks, then sample with a fixed proposal until converged.
 
@@ -427,6 +428,12 @@ def sample(
         convergence (default all; the others are still diagnosed and
         reported, e.g. a signed noise term whose absolute value is a
         ``derived`` quantity).
+    blob_derived : callable, optional
+        ``blob_derived(blobs) -> dict name: (n_chains, n_steps) array`` of
+        quantities read off ``log_prob``'s blobs (e.g. the conditional means of
+        parameters integrated out analytically, which the caller later draws
+        from their conditionals) whose R-hat and ESS must meet the targets
+        too, like ``derived``; ignored when ``log_prob`` returns no blobs.
 
     Returns
     -------
@@ -534,7 +541,10 @@ def sample(
         bulk = np.array([ess_bulk(centred[:, :, j]) for j in range(ndim)])
         tail = np.array([ess_tail(centred[:, :, j]) for j in range(ndim)])
         d_rhat, d_ess = {}, {}
-        for name, values in (derived(all_chains) if derived is not None else {}).items():
+        extra = dict(derived(all_chains)) if derived is not None else {}
+        if blob_derived is not None and blob_parts[0] is not None:
+            extra.update(blob_derived(np.concatenate(blob_parts, axis=1)))
+        for name, values in extra.items():
             d_rhat[name] = split_rhat(values)
             d_ess[name] = min(ess_bulk(values), ess_tail(values))
         worst_rhat = max([np.max(rhat[gate], initial=1.0)] + list(d_rhat.values()))

@@ -428,6 +428,32 @@ class OrbitProblem:
             out.update(varpi=centre_circular(varpi, TWO_PI), phi_p=phi_c, t_p=self.t_report + phi_c * porb)
         return out
 
+    def blob_derived(self, blobs):
+        """Conditional means of the parameters integrated out, from the sampler's blobs, whose convergence counts too.
+
+        ``tau0`` (at ``t_report``) [s] and, if fitted, ``gradient`` [s/d]:
+        :meth:`physical` draws them from their exact conditional Gaussians
+        given each sample's orbit, so their chains mix only as well as these
+        means do (the draws' own noise is independent from step to step).
+        Empty when they are sampled (``marginal`` off).
+
+        Parameters
+        ----------
+        blobs : numpy.ndarray, shape (n_chains, n_steps, 5)
+            :meth:`log_prob`'s blobs.
+
+        Returns
+        -------
+        dict
+            name -> (n_chains, n_steps) array.
+        """
+        if not self.marginal:
+            return {}
+        out = {"tau0": blobs[..., 0] + blobs[..., 1] * (self.t_report - self.data.t_ref)}
+        if self.gradient:
+            out["gradient"] = blobs[..., 1]
+        return out
+
     def physical(self, res, rng):
         """Sampled chains -> (n_chains, n_steps, len(PHYSICAL)) reported parameters (phases about t_report)."""
         full = self.full(res.flat()).reshape(res.chains.shape[:2] + (len(SAMPLED),))
@@ -761,6 +787,10 @@ class JointProblem:
             phi_c, t_p = self._phase(porb, varpi, psi)
             out.update(varpi=centre_circular(varpi, CIRCULAR["varpi"]), phi_p=phi_c, t_p=t_p)
         return out
+
+    def blob_derived(self, blobs):
+        """The conditional mean of gamma [km/s] from the blobs (as :meth:`OrbitProblem.blob_derived`); empty without RVs."""
+        return {"gamma": blobs[..., 5]} if self.rv is not None else {}
 
     def physical(self, res, rng):
         """Sampler output -> (n_chains, n_steps, len(JOINT_PHYSICAL)) reported parameters."""

@@ -258,9 +258,6 @@ def test_too_few_delays_and_bad_ranges_are_errors():
 # Calibration over many orbits (slow)
 # --------------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 15: with the fit defaults of 2026-12-18 (fit.error_scale on, fit.jitter off) one fit of the grid "
-    "ends just short of convergence in CI (tau0 R-hat 1.0103 against 1.01)"))
 def test_pull_statistics_over_a_grid_of_orbits():
     """Pulls have mean ~0, spread ~1 and 68 per cent coverage; error bars 1.5x off would fail."""
     rng = target_rng(0, "pull-grid", "truths")
