@@ -113,6 +113,7 @@ import pandas as pd
 
 from phasemod.config import defaults
 from phasemod.fitting import mcmc
+from phasemod.fitting.instruments import with_instrument_zero_points
 from phasemod.fitting.likelihood import DelayData, RVData, phase_bin
 from phasemod.fitting.problem import ANGLES, JointProblem, OrbitProblem, e_resolved, rv_k_factor
 from phasemod.fitting.result import (
@@ -385,6 +386,8 @@ def fit_orbit(
     max_readapt=FIT["max_readapt"],
     error_scale=False,
     asini_prior=FIT["asini_prior"],
+    instrument_zero_points=True,
+    zero_point_width=None,
 ):
     """Fit a Keplerian orbit to time delays: period search, PM2 start, MCMC.
 
@@ -459,6 +462,12 @@ def fit_orbit(
         Prior of a1 sin i / c: ``1 / (asini + a0)`` (log-uniform above the
         knee a0 = median error x sqrt(2 / n), :func:`phasemod.fitting.problem.asini_knee`;
         the default) or uniform on (0, asini_max].
+    instrument_zero_points : bool, optional
+        A delay table with an ``instrument`` column of several values (joint Kepler + TESS
+        delays) gets one zero point per instrument, integrated out like tau0
+        (:mod:`phasemod.fitting.instruments`); False: one zero point for all.
+    zero_point_width : float, optional
+        Gaussian prior width [s] of those offsets; None: flat (unknown passband offset).
 
     Returns
     -------
@@ -476,7 +485,8 @@ def fit_orbit(
         gradient=gradient, marginalise_linear=marginalise_linear, porb_fixed=porb_fixed, n_bins=n_bins,
         max_period_factor=max_period_factor, asini_max=asini_max, e_max=e_max, rhat_target=rhat_target,
         ess_target=ess_target, mixture=mixture, de_fraction=de_fraction, max_readapt=max_readapt,
-        error_scale=error_scale, asini_prior=asini_prior)
+        error_scale=error_scale, asini_prior=asini_prior,
+        zero_points=(delays if instrument_zero_points and n_bins is None else None, zero_point_width))
     return FitResult(**_result_fields(target, problem, start, post, settings, report_data),
                      seconds=time.perf_counter() - clock)
 
@@ -493,7 +503,8 @@ def _result_fields(target, problem, start, post, settings, data):
 def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_burn, max_steps, segment_length,
                   t_ref, jitter, gradient, marginalise_linear, porb_fixed, n_bins, max_period_factor, asini_max,
                   e_max, rhat_target, ess_target, mixture, columns=(), de_fraction=FIT["de_fraction"],
-                  max_readapt=FIT["max_readapt"], error_scale=False, asini_prior=FIT["asini_prior"]):
+                  max_readapt=FIT["max_readapt"], error_scale=False, asini_prior=FIT["asini_prior"],
+                  zero_points=(None, None)):
     """One star's delays: the compiled problem, its start (period search, PM2, grid) and the engine."""
     _check_options(target, jitter, n_bins)
     data = _delay_data(delays, segment_length, t_ref, f"delays of {target!r}")
@@ -528,6 +539,7 @@ def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_
     common = dict(t_report=t_report, m1=float(m1), error_scale=bool(error_scale), asini_prior=str(asini_prior))
     prob = OrbitProblem(data, pmin, pmax, float(asini_max), float(e_max), jitter_max, bool(jitter),
                         bool(gradient), bool(marginalise_linear), porb_fixed, **common)
+    prob = with_instrument_zero_points(prob, zero_points[0], width=zero_points[1])  # joint Kepler + TESS delays
     best, candidates, peaks = initial_orbit(data, prob)
 
     if n_bins is not None:  # paper Sect 2.3.5: fold on the best period, bin, fit the shape
