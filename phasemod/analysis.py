@@ -34,6 +34,7 @@ from phasemod.detection import DetectConfig, classify
 from phasemod.detection.limits import detection_limits, period_grid
 from phasemod.fitting import FitResult
 from phasemod.fitting.choose import fit_target
+from phasemod.fitting.instruments import tess_gain
 from phasemod.io import IngestError, lightcurve_from_arrays, read_lightcurve
 from phasemod.io.canonical import LIGHTCURVE_COLUMNS, validate_lightcurve
 from phasemod.survey import plots
@@ -151,6 +152,9 @@ class StarAnalysis:
         The orbit of a ``binary`` or ``long_period_candidate``.
     config : dict
         The settings used.
+    tess_gain : pandas.DataFrame or None
+        Kepler + TESS stars: the detection limits with and without the TESS delays over
+        10-10,000 d (:func:`phasemod.fitting.instruments.tess_gain`); None otherwise.
     """
 
     target: str
@@ -162,6 +166,7 @@ class StarAnalysis:
     limits: pd.DataFrame
     fit: FitResult | None = None
     config: dict = field(default_factory=dict, repr=False)
+    tess_gain: pd.DataFrame | None = field(default=None, repr=False)
 
     @property
     def status(self) -> str:
@@ -233,10 +238,13 @@ def analyse(data, flux=None, flux_err=None, *, time_format=None, flux_type=None,
     lim = cfg["limits"]
     limits = detection_limits(delays, porb=period_grid(lim["porb_min"], lim["porb_max"], lim["n_porb"]), m1=mass,
                               config=det_cfg, target=target, detection=row)
+    gain = None
+    if "instrument" in delays.columns and delays["instrument"].eq("tess").any():
+        gain = tess_gain(delays, m1=mass, config=det_cfg, target=target, seed=int(cfg["seed"]))
     result = None
     wanted = FITTED if cfg["fit"]["include_long_period"] else FITTED[:1]
     if fit and row["status"] in wanted:
         result = fit_target(delays, cfg["fit"], seed=int(cfg["seed"]), target=target, m1=mass,
                             rv1=rv1, rv2=rv2, pulsators=pulsators).result
     return StarAnalysis(target, lc, modes, delays, info, row, limits.drop(columns="target", errors="ignore"),
-                        result, cfg)
+                        result, cfg, gain)

@@ -42,11 +42,13 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from phasemod.detection import DetectConfig, classify
+from phasemod.detection.limits import detection_limits, period_grid
 from phasemod.fitting.likelihood import DelayData, orbit_model_kernel
 from phasemod.fitting.problem import ESC, JIT, PSI, A, OrbitProblem, P, X, Y, orbit_from_sampled
 
 __all__ = ["instrument_groups", "InstrumentProblem", "with_instrument_zero_points", "instrument_offsets",
-           "REFERENCE_ORDER"]
+           "REFERENCE_ORDER", "GAIN_PERIODS", "tess_gain", "linear_solution"]
 
 #: Instruments in the order their zero points are referred to: the first present is the reference
 #: (its offset is ``tau0``), each later one gets an offset of its own.
@@ -86,12 +88,79 @@ def instrument_groups(delays: pd.DataFrame, data: DelayData, mode: str = "mean")
     rows = rows.sort_values("time")
     if len(rows) != data.n or not np.array_equal(rows["time"].to_numpy(dtype=float), data.time):
         raise ValueError("instrument zero points: the delay table's rows do not match the points fitted")
-    label = rows["instrument"].astype(str).str.lower().to_numpy()
+    label = _labels(rows)
+    if (label == "").any() and (label != "").any():
+        raise ValueError("instrument zero points: some delays have an instrument and some not")
     present = list(pd.unique(label))
     names = tuple(sorted(present, key=lambda s: (REFERENCE_ORDER.index(s) if s in REFERENCE_ORDER
                                                  else len(REFERENCE_ORDER), s)))
     groups = np.array([names.index(s) for s in label], dtype=np.int64)
     return groups, names
+
+
+def _labels(rows: pd.DataFrame) -> np.ndarray:
+    """The rows' instruments, lower case, '' where missing."""
+    label = rows["instrument"].astype(object).where(rows["instrument"].notna(), "")
+    return label.astype(str).str.strip().str.lower().to_numpy()
+
+
+def linear_solution(design, k0: int, resid, weights, width=None):
+    """Conditional Gaussian of linear parameters given orbit residuals, and what the extra ones change in ln L.
+
+    Parameters
+    ----------
+    design : numpy.ndarray
+        (n, k) columns: the ``k0`` of the one-zero-point model (1 and t - t_ref), then one indicator per
+        instrument offset.
+    k0 : int
+        Columns of the one-zero-point model.
+    resid, weights : numpy.ndarray
+        (rows, n) residuals ``tau - orbit`` [s] and weights 1 / variance [1/s^2].
+    width : float, optional
+        Gaussian prior width [s] of the offsets; None: flat.
+
+    Returns
+    -------
+    mean : numpy.ndarray
+        (rows, k) conditional means.
+    cov : numpy.ndarray
+        (rows, k, k) covariances.
+    delta_lnl : numpy.ndarray
+        (rows,) ln likelihood with the offsets integrated out minus that without them.
+    """
+    k = design.shape[1]
+    m_full = np.einsum("ni,rn,nj->rij", design, weights, design)
+    b_full = np.einsum("ni,rn,rn->ri", design, weights, resid)
+    prior = np.zeros(k)
+    if width is not None:
+        prior[k0:] = 1.0 / width**2
+    m_post = m_full + np.diag(prior)[None]
+    mean = np.linalg.solve(m_post, b_full[..., None])[..., 0]
+    cov = np.linalg.inv(m_post)
+    m_base, b_base = m_full[:, :k0, :k0], b_full[:, :k0]
+    mean_base = np.linalg.solve(m_base, b_base[..., None])[..., 0]
+    # chi2_min = r'Wr - b'm: the r'Wr terms cancel in the difference
+    chi2_full = -np.einsum("ri,ri->r", b_full, mean)
+    chi2_base = -np.einsum("ri,ri->r", b_base, mean_base)
+    logdet_full = np.linalg.slogdet(m_post)[1]
+    logdet_base = np.linalg.slogdet(m_base)[1]
+    if width is None:  # flat prior: the Gaussian integral's (2 pi)^(1/2) per offset
+        norm = 0.5 * (k - k0) * LN_TWO_PI
+    else:  # normalised Gaussian prior of each offset
+        norm = -(k - k0) * np.log(width)
+    delta = -0.5 * (chi2_full - chi2_base) - 0.5 * (logdet_full - logdet_base) + norm
+    return mean, cov, delta
+
+
+def _design(data: DelayData, groups, gradient: bool):
+    """(design, k0): columns 1, [t - t_ref], then the indicator of each instrument after the first."""
+    cols = [np.ones(data.n)]
+    if gradient:
+        cols.append(data.time - data.t_ref)
+    k0 = len(cols)
+    n_off = int(np.max(groups))
+    cols += [(groups == g).astype(float) for g in range(1, n_off + 1)]
+    return np.column_stack(cols), k0
 
 
 @dataclasses.dataclass
@@ -124,15 +193,7 @@ class InstrumentProblem(OrbitProblem):
             raise ValueError("instrument zero points: only one instrument")
         if self.width is not None and not self.width > 0:
             raise ValueError(f"instrument zero-point prior width must be positive or None, got {self.width}")
-        self.indicator = (self.groups[:, None] == np.arange(1, self.n_offsets + 1)[None, :]).astype(float)
-
-    # -- the linear algebra: design [1, u, indicators] ------------------------------------------
-    def _design(self):
-        d = self.data
-        cols = [np.ones(d.n)]
-        if self.gradient:
-            cols.append(d.time - d.t_ref)
-        return np.column_stack(cols), self.indicator
+        self.design, self.k0 = _design(self.data, self.groups, self.gradient)
 
     def _orbits(self, full):
         """Orbit model [s] of each full vector (rows), with ``t_p`` as the sampler's kernel has it."""
@@ -145,46 +206,8 @@ class InstrumentProblem(OrbitProblem):
         return out
 
     def linear_solution(self, resid, weights):
-        """Conditional Gaussian of the linear parameters (tau0, [gradient], offsets) given orbit residuals.
-
-        Parameters
-        ----------
-        resid, weights : numpy.ndarray
-            (rows, n) residuals ``tau - orbit`` [s] and weights 1 / variance [1/s^2].
-
-        Returns
-        -------
-        mean : numpy.ndarray
-            (rows, k) conditional means.
-        cov : numpy.ndarray
-            (rows, k, k) covariances.
-        delta_lnl : numpy.ndarray
-            (rows,) ln likelihood with the offsets integrated out minus that without them.
-        """
-        base, ind = self._design()
-        design = np.concatenate([base, ind], axis=1)
-        k0, k = base.shape[1], design.shape[1]
-        m_full = np.einsum("ni,rn,nj->rij", design, weights, design)
-        b_full = np.einsum("ni,rn,rn->ri", design, weights, resid)
-        prior = np.zeros(k)
-        if self.width is not None:
-            prior[k0:] = 1.0 / self.width**2
-        m_post = m_full + np.diag(prior)[None]
-        mean = np.linalg.solve(m_post, b_full[..., None])[..., 0]
-        cov = np.linalg.inv(m_post)
-        m_base, b_base = m_full[:, :k0, :k0], b_full[:, :k0]
-        mean_base = np.linalg.solve(m_base, b_base[..., None])[..., 0]
-        # chi2_min differences: r'Wr cancels
-        chi2_full = -np.einsum("ri,ri->r", b_full, mean)
-        chi2_base = -np.einsum("ri,ri->r", b_base, mean_base)
-        logdet_full = np.linalg.slogdet(m_post)[1]
-        logdet_base = np.linalg.slogdet(m_base)[1]
-        if self.width is None:  # flat prior: the Gaussian integral's (2 pi)^(k/2) per offset
-            norm = 0.5 * (k - k0) * LN_TWO_PI
-        else:  # normalised Gaussian prior of each offset
-            norm = -(k - k0) * np.log(self.width)
-        delta = -0.5 * (chi2_full - chi2_base) - 0.5 * (logdet_full - logdet_base) + norm
-        return mean, cov, delta
+        """:func:`linear_solution` of this problem's design."""
+        return linear_solution(self.design, self.k0, resid, weights, self.width)
 
     def _weights(self, full):
         scale = np.exp(full[:, ESC]) if self.error_scale else np.ones(full.shape[0])
@@ -214,9 +237,8 @@ class InstrumentProblem(OrbitProblem):
         full = np.atleast_2d(full)
         resid = self.data.tau[None, :] - self._orbits(full)
         mean, cov, _ = self.linear_solution(resid, self._weights(full))
-        k0 = 1 + int(self.gradient)
-        sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2)[:, k0:])
-        return mean[:, k0:], sd
+        sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2)[:, self.k0:])
+        return mean[:, self.k0:], sd
 
     def goodness(self, res, chains):
         """chi^2 with the formal errors at the best sample, its linear parameters (offsets too) fitted."""
@@ -226,11 +248,9 @@ class InstrumentProblem(OrbitProblem):
         model = np.empty(d.n)
         orbit_model_kernel(d.time, d.half_window, row[0], row[1], row[2], row[3], self.t_report + row[4] * row[0],
                            model)
-        base, ind = self._design()
-        design = np.concatenate([base, ind], axis=1)
         w = 1.0 / d.tau_err
-        beta, *_ = np.linalg.lstsq(design * w[:, None], (d.tau - model) * w, rcond=None)
-        chi2 = float(np.sum(((d.tau - model - design @ beta) / d.tau_err) ** 2))
+        beta, *_ = np.linalg.lstsq(self.design * w[:, None], (d.tau - model) * w, rcond=None)
+        chi2 = float(np.sum(((d.tau - model - self.design @ beta) / d.tau_err) ** 2))
         out = super().goodness(res, chains)
         n_par = out["n_par"] + self.n_offsets
         dof = max(d.n - n_par, 1)
@@ -259,7 +279,8 @@ def with_instrument_zero_points(problem: OrbitProblem, delays, mode: str = "mean
     """
     if not isinstance(delays, pd.DataFrame) or "instrument" not in delays.columns or not problem.marginal:
         return problem  # sampled linear parameters (marginalise_linear=False): one zero point
-    if delays["instrument"].astype(str).str.lower().nunique() < 2:
+    rows = delays[delays["mode"].astype(str) == str(mode)] if "mode" in delays.columns else delays
+    if len(set(_labels(rows)) - {""}) < 2:
         return problem
     groups, names = instrument_groups(delays, problem.data, mode)
     if groups.max() < 1:
@@ -268,35 +289,111 @@ def with_instrument_zero_points(problem: OrbitProblem, delays, mode: str = "mean
     return InstrumentProblem(**fields, groups=groups, instruments=names, width=width)
 
 
-def instrument_offsets(problem: InstrumentProblem, chains) -> pd.DataFrame:
-    """Posterior of each instrument's offset from the reference [s], from the physical chains of a fit.
+def instrument_offsets(result, delays: pd.DataFrame, width: float | None = None, max_samples: int = 2000,
+                       mode: str = "mean") -> pd.DataFrame:
+    """Posterior of each instrument's zero point relative to the first (Kepler) [s], from a fit's chains.
 
     Parameters
     ----------
-    problem : InstrumentProblem
-    chains : numpy.ndarray
-        (..., len(PHYSICAL)) physical chains (``FitResult.chains``); a thinned set is enough.
+    result : FitResult
+        :func:`phasemod.fitting.engine.fit_orbit` of ``delays`` (with instrument zero points).
+    delays : pandas.DataFrame
+        The delay table fitted (with its ``instrument`` column).
+    width : float, optional
+        The fit's ``zero_point_width`` [s].
+    max_samples : int, optional
+        Posterior samples used (evenly thinned).
+    mode : str, optional
+        The rows fitted.
 
     Returns
     -------
     pandas.DataFrame
-        One row per offset instrument: ``instrument``, ``offset`` and ``offset_err`` [s]
-        (posterior mean and sd: the spread of the conditional means plus the mean conditional variance).
+        One row per instrument after the first: ``instrument``, ``offset`` and ``offset_err`` [s]
+        (the conditional means' average; their spread and the mean conditional variance in quadrature).
     """
-    flat = np.asarray(chains).reshape(-1, np.asarray(chains).shape[-1])
-    porb, asini, e, varpi, t_p = flat[:, 0], flat[:, 1], flat[:, 2], flat[:, 3], flat[:, 5]
-    d = problem.data
-    model = np.empty((flat.shape[0], d.n))
+    data = result.data
+    groups, names = instrument_groups(delays, data, mode)
+    gradient = bool(result.settings.get("gradient", True))
+    design, k0 = _design(data, groups, gradient)
+    names_phys = list(result.names)
+    flat = np.asarray(result.chains).reshape(-1, len(names_phys))
+    flat = flat[np.unique(np.linspace(0, flat.shape[0] - 1, min(max_samples, flat.shape[0])).astype(int))]
+    col = {n: flat[:, names_phys.index(n)] for n in ("porb", "asini", "e", "varpi", "t_p", "jitter", "error_scale")}
+    model = np.empty((flat.shape[0], data.n))
     for c in range(flat.shape[0]):
-        orbit_model_kernel(d.time, d.half_window, porb[c], asini[c], e[c], varpi[c], t_p[c], model[c])
-    jitter = flat[:, 8] if problem.jitter else np.zeros(flat.shape[0])
-    scale = flat[:, 12] if problem.error_scale else np.ones(flat.shape[0])
-    weights = 1.0 / ((scale[:, None] * d.tau_err[None, :]) ** 2 + jitter[:, None] ** 2)
-    mean, cov, _ = problem.linear_solution(d.tau[None, :] - model, weights)
-    k0 = 1 + int(problem.gradient)
+        orbit_model_kernel(data.time, data.half_window, col["porb"][c], col["asini"][c], col["e"][c],
+                           col["varpi"][c], col["t_p"][c], model[c])
+    scale = col["error_scale"] if result.settings.get("error_scale") else np.ones(flat.shape[0])
+    jitter = col["jitter"] if result.settings.get("jitter") else np.zeros(flat.shape[0])
+    weights = 1.0 / ((scale[:, None] * data.tau_err[None, :]) ** 2 + jitter[:, None] ** 2)
+    mean, cov, _ = linear_solution(design, k0, data.tau[None, :] - model, weights, width)
     rows = []
-    for j, name in enumerate(problem.instruments[1:]):
-        m = mean[:, k0 + j]
-        var = cov[:, k0 + j, k0 + j]
+    for j, name in enumerate(names[1:]):
+        m, var = mean[:, k0 + j], cov[:, k0 + j, k0 + j]
         rows.append({"instrument": name, "offset": float(m.mean()), "offset_err": float(np.sqrt(m.var() + var.mean()))})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=["instrument", "offset", "offset_err"])
+
+
+#: Periods [d] of :func:`tess_gain` by default: 10 to 10,000 d (issue 17's reach), 40 log-spaced.
+GAIN_PERIODS = (10.0, 10_000.0, 40)
+
+
+def tess_gain(delays: pd.DataFrame, porb=None, m1=None, config=None, target: str = "", seed: int = 0):
+    """Detection limits of a Kepler + TESS star with and without its TESS delays: what TESS adds.
+
+    The joint delays (:func:`phasemod.timedelays.joint.joint_time_delays`) and their Kepler
+    rows alone each go through the survey's detection (:func:`phasemod.detection.classify`,
+    its noise level and threshold) and :func:`phasemod.detection.limits.detection_limits`
+    on the same periods.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        The star's delay table with the ``instrument`` column (``kepler``, ``tess``).
+    porb : array_like, optional
+        Periods [d]; default :data:`GAIN_PERIODS` (10-10,000 d).
+    m1 : float, optional
+        Primary mass [Msun]; the survey's ``m1`` setting if None.
+    config : DetectConfig or dict, optional
+        Detection settings (the ``detect`` section).
+    target : str, optional
+    seed : int, optional
+        The survey's seed (the classification's random draws).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per period: ``porb`` [d], ``asini_limit_kepler``, ``asini_limit_joint`` [s],
+        ``m2_limit_kepler``, ``m2_limit_joint`` [Msun] and ``gain`` (Kepler's a1 sin i / c
+        limit over the joint one: above 1 where TESS lowers it), ``best`` (the lower limit of the two
+        [s]: a survey may use either delay set) and ``best_from`` (``kepler`` or ``kepler+tess``).
+
+    Raises
+    ------
+    ValueError
+        No ``instrument`` column, or no Kepler or no TESS delays.
+    """
+    if "instrument" not in delays.columns:
+        raise ValueError("tess_gain needs joint delays with an instrument column (phasemod.timedelays.joint)")
+    inst = delays["instrument"].astype(str).str.lower()
+    if not ((inst == "kepler").any() and (inst == "tess").any()):
+        raise ValueError("tess_gain needs Kepler and TESS delays")
+    cfg = DetectConfig.from_any(config)
+    porb = period_grid(*GAIN_PERIODS) if porb is None else np.asarray(porb, dtype=float)
+    out = {"porb": porb}
+    for label, rows in (("kepler", delays[inst == "kepler"]), ("joint", delays)):
+        rows = rows.reset_index(drop=True)
+        row = classify(rows, cfg, target=target, seed=int(seed))
+        lim = detection_limits(rows, porb=porb, m1=m1, config=cfg, target=target, detection=row)
+        if lim.empty:  # unsuitable: no limit
+            lim = pd.DataFrame({"asini_limit": np.full(porb.size, np.inf), "m2_limit": np.full(porb.size, np.inf)})
+        out[f"asini_limit_{label}"] = lim["asini_limit"].to_numpy(dtype=float)
+        out[f"m2_limit_{label}"] = lim["m2_limit"].to_numpy(dtype=float)
+    table = pd.DataFrame(out)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        table["gain"] = table["asini_limit_kepler"] / table["asini_limit_joint"]
+    joint_better = table["asini_limit_joint"] < table["asini_limit_kepler"]
+    table["best"] = np.where(joint_better, table["asini_limit_joint"], table["asini_limit_kepler"])
+    table["best_from"] = np.where(joint_better, "kepler+tess", "kepler")
+    return table
