@@ -11,18 +11,35 @@
 ``truth_m2_prior`` (``log_uniform``, the default, or ``uniform``) is the distribution the companions'
 masses are drawn from; the analysis always assumes the default ``population.m2_prior`` (log-uniform),
 so ``uniform`` measures what a wrong m2 prior costs.
+
+    python benchmarks/bench_population.py pipeline OUT_FOLDER [n_stars] [fraction]
+
+writes a simulated population for the whole light-curve pipeline instead: ``OUT_FOLDER/targets.csv``
+(``n_stars`` simulated stars, default 150; with probability ``fraction``, default 0.5, a companion
+of log-uniform P over 10-3000 d, log-uniform m2 over 0.08-2 Msun, isotropic inclination, e uniform
+over 0-0.6 around m1 = 1.8 Msun; 0.1-1 mmag noise, 6-12 modes), ``OUT_FOLDER/truth.csv`` (the
+companions) and ``OUT_FOLDER/config.yaml``; run it with
+``snakemake all --cores 2 --configfile OUT_FOLDER/config.yaml`` and score it with
+``python benchmarks/bench_population.py score OUT_FOLDER``.
 """
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from phasemod.population import draws as pdraws
 from phasemod.population.config import PopulationConfig
 from phasemod.population.statistics import (
     Sample, completeness_matrix, fraction_table, mass_cells, period_cells, population_tables, sample)
+from phasemod.population.geometry import asini_of_masses
 from phasemod.population.synthetic import synthetic_survey, true_fraction
+from phasemod.seeding import target_rng
+
+#: The simulated population of the pipeline run: P [d], m2 [Msun] (log-uniform), e (uniform), m1 [Msun].
+PIPELINE_TRUTH = {"porb": (10.0, 3000.0), "m2": (0.08, 2.0), "e": (0.0, 0.6), "m1": 1.8}
 
 
 def z_of(frame, survey):
@@ -73,5 +90,68 @@ def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
               f"({len(inside[axis])} intervals)")
 
 
+def pipeline_population(folder, n_stars=150, fraction=0.5, seed=19):
+    """Write targets.csv, truth.csv and config.yaml of a simulated population for the whole pipeline."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = target_rng(seed, "", "pipeline_population")
+    n = int(n_stars)
+    has = rng.uniform(size=n) < fraction
+    porb = np.exp(rng.uniform(*np.log(PIPELINE_TRUTH["porb"]), n))
+    m2 = np.exp(rng.uniform(*np.log(PIPELINE_TRUTH["m2"]), n))
+    cos_i = rng.uniform(size=n)
+    asini = asini_of_masses(porb, PIPELINE_TRUTH["m1"], m2, np.sqrt(1.0 - cos_i**2))
+    e = rng.uniform(*PIPELINE_TRUTH["e"], n)
+    noise = np.exp(rng.uniform(np.log(0.1), np.log(1.0), n))
+    rows = pd.DataFrame({
+        "target": [f"pop{i:04d}" for i in range(n)], "source": "simulate",
+        "porb": np.where(has, np.round(porb, 4), np.nan), "asini": np.where(has, np.round(asini, 4), 0.0),
+        "e": np.where(has, np.round(e, 4), np.nan), "varpi": np.where(has, np.round(rng.uniform(0, 2 * np.pi, n), 4), np.nan),
+        "phi_p": np.where(has, np.round(rng.uniform(size=n), 4), np.nan), "noise_mmag": np.round(noise, 4),
+        "n_modes": rng.integers(6, 13, n), "spectrum": "typical", "l_max": 2, "pulsators": 1})
+    rows.to_csv(folder / "targets.csv", index=False)
+    pd.DataFrame({"target": rows["target"], "has_companion": has, "porb": porb, "m2": m2, "cos_i": cos_i,
+                  "asini": asini, "e": e}).to_csv(folder / "truth.csv", index=False)
+    (folder / "config.yaml").write_text(
+        f"# simulated population (benchmarks/bench_population.py pipeline): f = {fraction}, {n} stars\n"
+        f"targets: {folder / 'targets.csv'}\nresults: {folder / 'results'}\nbatch_size: 25\n"
+        "injections:\n  per_target: 0\n")
+    print(f"{n} stars, {int(has.sum())} with a companion: {folder}")
+
+
+def pipeline_score(folder):
+    """Each bin's fraction of the pipeline run against the truth drawn from (and the realised one)."""
+    folder = Path(folder)
+    truth = pd.read_csv(folder / "truth.csv")
+    res = folder / "results" / "population"
+    targets = pd.read_parquet(folder / "results" / "catalogue" / "targets.parquet")
+    print("status counts:", targets["status"].value_counts().to_dict())
+    frac = sum(truth["has_companion"]) / len(truth)
+    (plo, phi), (mlo, mhi) = PIPELINE_TRUTH["porb"], PIPELINE_TRUTH["m2"]
+    print("| axis | bin | n detected | mean completeness | fraction | truth (expected) | realised | z |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
+        f = pd.read_parquet(res / f"{name}.parquet")
+        for r in f.to_dict("records"):
+            share_p = max(0.0, np.log(min(r["porb_hi"], phi) / max(r["porb_lo"], plo))) / np.log(phi / plo)
+            share_m = max(0.0, np.log(min(r["m2_hi"], mhi) / max(r["m2_lo"], mlo))) / np.log(mhi / mlo)
+            expected = frac * share_p * share_m
+            inside = truth["has_companion"] & truth["porb"].between(r["porb_lo"], r["porb_hi"]) \
+                & truth["m2"].between(r["m2_lo"], r["m2_hi"])
+            realised = inside.sum() / len(truth)
+            err = r["fraction_err_minus"] if r["fraction"] > expected else r["fraction_err_plus"]
+            b = f"{r['porb_lo']:g}-{r['porb_hi']:g} d" if axis == "porb" else f"{r['m2_lo']:g}-{r['m2_hi']:g} Msun"
+            print(f"| {axis} | {b} | {r['n_detected']} | {r['completeness_mean']:.3f} | {r['fraction']:.3f} "
+                  f"-{r['fraction_err_minus']:.3f} +{r['fraction_err_plus']:.3f} | {expected:.3f} | {realised:.3f} | "
+                  f"{(r['fraction'] - expected) / err:+.2f} |")
+    summ = pd.read_parquet(res / "summary.parquet").set_index("item")["value"]
+    print("summary:", {k: round(float(v), 4) for k, v in summ.items()})
+
+
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])
+    if sys.argv[1:2] == ["pipeline"]:
+        pipeline_population(sys.argv[2], *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]))
+    elif sys.argv[1:2] == ["score"]:
+        pipeline_score(sys.argv[2])
+    else:
+        main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])

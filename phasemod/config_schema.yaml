@@ -635,6 +635,27 @@ properties:
         description: >-
           Floor of a detected target's bin-averaged completeness (a detection where the injections found
           none would otherwise make the fraction's likelihood zero); counted in n_floored.
+      eccentricity:
+        type: [object, "null"]
+        default: null
+        description: >-
+          Eccentricities assumed for a companion whose e is unknown (the completeness of a bin), as
+          completeness.eccentricity (e.g. {distribution: beta, a: 0.867, b: 3.03}); null = the injections'
+          own completeness.eccentricity. An orbit of eccentricity e is found as a circular one of a1 sin i / c
+          times the first harmonic's xi_1(e, varpi) (phasemod.population.eccentricity); a candidate's own
+          completeness uses its fitted e.
+      n_ecc:
+        type: integer
+        minimum: 1
+        default: 4
+        description: Amplitude factors (quantiles of xi_1 over those eccentricities and varpi) of that average.
+      long_period:
+        type: boolean
+        default: true
+        description: >-
+          Add a row "P > span" to fraction_period: the long_period_candidate targets (fewer than
+          detect.min_cycles_binary cycles in the data, or curvature; most have no fit) over the searched
+          targets, uncorrected (a lower limit). They are in no other bin unless fitted.
   figures:
     type: object
     additionalProperties: false

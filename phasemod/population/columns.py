@@ -5,6 +5,16 @@ from __future__ import annotations
 __all__ = ["FRACTION_COLUMNS", "SURVEY_COMPLETENESS_COLUMNS", "SYSTEM_COLUMNS", "HISTOGRAM_COLUMNS",
            "SUMMARY_COLUMNS", "CROSSMATCH_COLUMNS", "TABLES"]
 
+
+def _interval(name: str, unit: str, what: str, centre: str = "median") -> dict:
+    """``{name, name_err_minus, name_err_plus}``: a quantity's median and its 68 per cent interval."""
+    return {
+        name: (unit, f"{what}: {centre}"),
+        f"{name}_err_minus": (unit, f"{name}: {centre} - 15.9th percentile"),
+        f"{name}_err_plus": (unit, f"{name}: 84.1st percentile - {centre}"),
+    }
+
+
 #: fraction_period.parquet and fraction_mass.parquet: one row per bin.
 FRACTION_COLUMNS = {
     "porb_lo": ("d", "lower edge of the period bin (log-uniform periods within it)"),
@@ -15,21 +25,26 @@ FRACTION_COLUMNS = {
     "n_detected": ("", "candidates in the bin at their posterior medians (m2: median over isotropic inclinations)"),
     "n_detected_mean": ("", "mean over the posterior draws of the candidates in the bin"),
     "n_detected_std": ("", "standard deviation over those draws"),
-    "completeness_mean": ("", "mean over the targets of the bin-averaged completeness (isotropic inclinations)"),
+    "completeness_mean": ("", "mean over the targets of the bin-averaged completeness (isotropic inclinations, "
+                              "eccentricities from population.eccentricity)"),
     "n_effective": ("", "sum of the targets' bin-averaged completeness: the targets the bin was searched in"),
     "fraction_raw": ("", "n_detected / n_targets, not corrected for completeness"),
-    "fraction": ("", "completeness-corrected binary fraction of the bin: posterior median (uniform prior)"),
-    "fraction_err_minus": ("", "fraction: median - 15.9th percentile"),
-    "fraction_err_plus": ("", "fraction: 84.1st percentile - median"),
+    **_interval("fraction", "", "completeness-corrected binary fraction of the bin (uniform prior)",
+                "posterior median"),
     "fraction_mode": ("", "fraction: posterior mode (maximum likelihood)"),
     "fraction_upper95": ("", "fraction: 95th percentile (upper bound where nothing was found)"),
     "n_floored": ("", "detected targets whose bin-averaged completeness was raised to population.min_completeness"),
+    "kind": ("", "corrected (a bin); lower_limit: fraction_period's row P > span (porb_lo = median span of the "
+                 "delays, porb_hi = inf): long_period_candidate targets over the searched ones, completeness "
+                 "taken as 1"),
 }
-#: survey_completeness.parquet: the whole sample's completeness along one axis.
+#: survey_completeness.parquet: the whole sample's completeness along one axis, or over (P, e).
 SURVEY_COMPLETENESS_COLUMNS = {
-    "axis": ("", "porb: against period, for m2 over population.m2_range; m2: against mass, over the period bins"),
-    "porb": ("d", "period (axis porb) or NaN"),
+    "axis": ("", "porb: against period, for m2 over population.m2_range; m2: against mass, over the period bins; "
+                 "porb_e: against period and eccentricity (the e-P diagram's boundary)"),
+    "porb": ("d", "period (axes porb, porb_e) or NaN"),
     "m2": ("Msun", "companion mass (axis m2) or NaN"),
+    "e": ("", "eccentricity (axis porb_e) or NaN (axes porb, m2: averaged over population.eccentricity)"),
     "completeness_mean": ("", "mean over the searched targets of the completeness (isotropic inclinations)"),
     "completeness_p16": ("", "15.9th percentile over the targets"),
     "completeness_p50": ("", "median over the targets"),
@@ -41,32 +56,20 @@ SYSTEM_COLUMNS = {
     "target": ("", "target id"),
     "status": ("", "target status (binary or long_period_candidate)"),
     "pulsators": ("", "1, or 2 for a PB2 system"),
-    "porb": ("d", "orbital period: posterior median"),
-    "porb_err_minus": ("d", "median - 15.9th percentile"),
-    "porb_err_plus": ("d", "84.1st percentile - median"),
-    "asini": ("s", "a1 sin i / c: posterior median"),
-    "asini_err_minus": ("s", "median - 15.9th percentile"),
-    "asini_err_plus": ("s", "84.1st percentile - median"),
-    "e": ("", "eccentricity: posterior median"),
-    "e_err_minus": ("", "median - 15.9th percentile"),
-    "e_err_plus": ("", "84.1st percentile - median"),
-    "mass_function": ("Msun", "mass function: median of the draws"),
-    "mass_function_err_minus": ("Msun", "median - 15.9th percentile of the draws"),
-    "mass_function_err_plus": ("Msun", "84.1st percentile - median of the draws"),
+    **_interval("porb", "d", "orbital period", "posterior median"),
+    **_interval("asini", "s", "a1 sin i / c", "posterior median"),
+    **_interval("e", "", "eccentricity", "posterior median"),
+    **_interval("mass_function", "Msun", "mass function", "median of the draws"),
     "m1": ("Msun", "primary mass used"),
     "m2_min": ("Msun", "minimum companion mass (sin i = 1), median of the draws"),
-    "q_measured": ("", "mass ratio m2 / m1 measured from both orbits (PB2 / SB2): median; NaN otherwise"),
-    "q_measured_err_minus": ("", "median - 15.9th percentile"),
-    "q_measured_err_plus": ("", "84.1st percentile - median"),
-    "m2": ("Msun", "companion mass: median over the draws (q m1 where measured, else isotropic inclinations)"),
-    "m2_err_minus": ("Msun", "median - 15.9th percentile"),
-    "m2_err_plus": ("Msun", "84.1st percentile - median"),
-    "q": ("", "mass ratio m2 / m1 of the same draws: median"),
-    "q_err_minus": ("", "median - 15.9th percentile"),
-    "q_err_plus": ("", "84.1st percentile - median"),
+    **_interval("q_measured", "", "mass ratio m2 / m1 measured from both orbits (PB2 / SB2); NaN otherwise"),
+    **_interval("m2", "Msun", "companion mass (q m1 where measured, else isotropic inclinations)",
+                "median of the draws"),
+    **_interval("q", "", "mass ratio m2 / m1 of the same draws"),
     "m2_source": ("", "q (measured mass ratio) or isotropic (f(M) with isotropic inclinations)"),
     "draws_from": ("", "chains (the fit's MCMC samples) or quantiles (split normal from the catalogue)"),
-    "completeness_own": ("", "mean over the searched targets of the completeness at this orbit's (P, a1 sin i / c)"),
+    "completeness_own": ("", "mean over the searched targets of the completeness at this orbit's "
+                             "(P, a1 sin i / c, e)"),
     "weight": ("", "1 / completeness_own: the systems this one stands for (inf where 0)"),
     "converged": ("", "the fit converged"),
     "counted": ("", "counted in the binary fractions (a searched target with a completeness)"),

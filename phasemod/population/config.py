@@ -49,6 +49,14 @@ class PopulationConfig:
         Count only converged fits.
     min_completeness : float
         Floor of a detected target's bin-averaged completeness.
+    eccentricity : dict or None
+        Eccentricities assumed for companions whose e is unknown (the bins' completeness), as
+        ``completeness.eccentricity``; None: the injections' own distribution.
+    n_ecc : int
+        First-harmonic amplitude factors of that average (:mod:`phasemod.population.eccentricity`).
+    long_period : bool
+        Add the row of orbits longer than the data (``long_period_candidate`` targets) to the
+        fraction against period.
     """
 
     porb_bins: list = _default("porb_bins")
@@ -61,6 +69,9 @@ class PopulationConfig:
     n_sub: int = _default("n_sub")
     converged_only: bool = _default("converged_only")
     min_completeness: float = _default("min_completeness")
+    eccentricity: dict | None = _default("eccentricity")
+    n_ecc: int = _default("n_ecc")
+    long_period: bool = _default("long_period")
 
     def __post_init__(self):
         for name in ("porb_bins", "m2_bins", "m2_range"):

@@ -81,10 +81,14 @@ def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_
         return float(items.loc[key, "value"]) if key in items.index else np.nan
 
     f, lo, hi = value("total_fraction"), value("total_fraction_err_minus"), value("total_fraction_err_plus")
+    limit = fraction_period[fraction_period["kind"] == "lower_limit"] if "kind" in fraction_period else \
+        fraction_period.iloc[:0]
+    fraction_period_bins = fraction_period.drop(limit.index)
     m2 = fraction_period[["m2_lo", "m2_hi"]].iloc[0].tolist() if len(fraction_period) else [np.nan, np.nan]
-    p = [fraction_period["porb_lo"].min(), fraction_period["porb_hi"].max()] if len(fraction_period) else [np.nan] * 2
+    p = [fraction_period_bins["porb_lo"].min(), fraction_period_bins["porb_hi"].max()] if len(fraction_period_bins) \
+        else [np.nan] * 2
     cols = ["porb_lo", "porb_hi", "m2_lo", "m2_hi", "n_targets", "n_detected", "completeness_mean", "n_effective",
-            "fraction", "fraction_err_minus", "fraction_err_plus", "fraction_upper95"]
+            "fraction", "fraction_err_minus", "fraction_err_plus", "fraction_upper95", "kind"]
     body = [
         "<h2>Targets by status</h2>", table_html(counts, sortable=False, table_id="status"),
         "<h2>Binary fraction</h2>",
@@ -92,6 +96,10 @@ def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_
         f"P = {p[0]:g}-{p[1]:g} d and m2 = {m2[0]:g}-{m2[1]:g} Msun: "
         f"<b>{f:.3f}</b> (-{lo:.3f} / +{hi:.3f}, 68 per cent).</p>",
         "<h3>against period</h3>", table_html(fraction_period.reindex(columns=cols), table_id="fraction_period"),
+        "".join(f'<p id="long_period">Orbits longer than the data (P &gt; {r.porb_lo:.0f} d, the median span): '
+                f"{int(r.n_detected)} long_period_candidate targets of {int(r.n_targets)}, a fraction of at least "
+                f"{r.fraction:.3f} (-{r.fraction_err_minus:.3f} / +{r.fraction_err_plus:.3f}; completeness taken "
+                "as 1, row kind lower_limit).</p>" for r in limit.itertuples()),
         "<h3>against companion mass</h3>", table_html(fraction_mass.reindex(columns=cols), table_id="fraction_mass"),
         "<h2>Numbers</h2>", table_html(summary, sortable=False, table_id="summary"),
     ]

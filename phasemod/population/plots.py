@@ -48,6 +48,8 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
     """
     fig = Figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(111)
+    limit = table[table["kind"] == "lower_limit"] if "kind" in table else table.iloc[:0]
+    table = table[table["kind"] != "lower_limit"] if "kind" in table else table
     lo, hi = (table["porb_lo"], table["porb_hi"]) if axis == "porb" else (table["m2_lo"], table["m2_hi"])
     if len(table):
         lo, hi = lo.to_numpy(float), hi.to_numpy(float)
@@ -66,8 +68,17 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
                 where="post", color="0.5", lw=1, label="detected / searched (raw)")
         for x, n in zip(mid, table["n_detected"]):
             ax.annotate(f"{n}", (float(x), 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=7, color="0.3")
+        if len(limit):  # orbits longer than the data: a lower limit, drawn right of the bins
+            x = float(hi[-1]) * 1.8
+            ax.errorbar([x], limit["fraction"], yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1),
+                        lolims=True, fmt="^", color="C2", label=f"P > span ({limit['porb_lo'].iloc[0]:.0f} d): "
+                        f"{int(limit['n_detected'].iloc[0])} long-period, lower limit")
+            ax.annotate(f"{int(limit['n_detected'].iloc[0])}", (x, 0), xytext=(0, 3), textcoords="offset points",
+                        ha="center", fontsize=7, color="C2")
+            ax.set_xlim(float(lo[0]) / 1.3, x * 1.5)
         ax.set_xscale("log")
-        top = np.nanmax(np.r_[table["fraction"] + table["fraction_err_plus"], table["fraction_upper95"], 0.05])
+        top = np.nanmax(np.r_[table["fraction"] + table["fraction_err_plus"], table["fraction_upper95"],
+                              limit["fraction"] + limit["fraction_err_plus"], 0.05])
         ax.set_ylim(0, 1.45 * top)  # room for the legend
     else:
         _note(ax, "no bins")
@@ -95,19 +106,29 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
 
 
 def plot_ep(systems: pd.DataFrame, completeness: pd.DataFrame, summary: pd.DataFrame, path):
-    """The e-P diagram of the candidates, over the sample's completeness against period.
+    """The e-P diagram of the candidates, over the sample's completeness against period and eccentricity.
 
-    The grey shade is 1 - the sample's mean completeness for companions in
-    ``m2_range`` (darker: fewer companions would have been found); the dotted
-    lines are twice the median segment length (shorter orbits are not sampled
-    by the time delays) and the median span of the delays (longer ones show
-    less than a cycle).
+    The grey shade is 1 - the sample's mean completeness at (P, e) for
+    companions in ``m2_range`` (darker: fewer companions would have been
+    found; an eccentric orbit's first harmonic is smaller), with its 50 and
+    90 per cent contours; where the table has no (P, e) map (axis porb_e),
+    the shade is the e-averaged completeness against period.  The dotted lines
+    are twice the median segment length (shorter orbits are not sampled by the
+    time delays) and the median span of the delays (longer ones show less than
+    a cycle).
     """
     fig = Figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(111)
-    c = completeness[completeness["axis"] == "porb"] if len(completeness) else completeness
-    c = c[np.isfinite(c["completeness_mean"])] if len(c) else c
-    if len(c):
+    c = completeness[np.isfinite(completeness["completeness_mean"])] if len(completeness) else completeness
+    ep = c[c["axis"] == "porb_e"] if len(c) else c
+    c = c[c["axis"] == "porb"] if len(c) else c
+    if len(ep):
+        grid = ep.pivot_table(index="e", columns="porb", values="completeness_mean")
+        p, e = grid.columns.to_numpy(float), grid.index.to_numpy(float)
+        ax.pcolormesh(p, e, 1.0 - grid.to_numpy(), cmap="Greys", vmin=0, vmax=1 / 0.35, shading="gouraud")
+        lines = ax.contour(p, e, grid.to_numpy(), levels=[0.5, 0.9], colors=["C3", "C1"], linewidths=1)
+        ax.clabel(lines, fmt={0.5: "50%", 0.9: "90%"}, fontsize=7)
+    elif len(c):
         p = c["porb"].to_numpy()
         edges = np.sqrt(p[:-1] * p[1:])
         edges = np.r_[p[0], edges, p[-1]]
@@ -130,12 +151,13 @@ def plot_ep(systems: pd.DataFrame, completeness: pd.DataFrame, summary: pd.DataF
     else:
         _note(ax, "no candidates")
     ax.set_xscale("log")
-    if len(c):
-        ax.set_xlim(c["porb"].min(), c["porb"].max())
+    span = ep if len(ep) else c
+    if len(span):
+        ax.set_xlim(span["porb"].min(), span["porb"].max())
     ax.set_ylim(0, 1)
     ax.set_xlabel("orbital period [d]")
     ax.set_ylabel("eccentricity")
-    ax.set_title("e-P diagram (shade: 1 - mean completeness)", fontsize=10)
+    ax.set_title("e-P diagram (shade: 1 - mean completeness at (P, e); contours 50, 90%)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -151,31 +173,44 @@ def _hist(ax, h, quantity, color, label, log=False):
                 color=color, capsize=1.5, lw=0.8)
 
 
-def plot_mass_function(histograms: pd.DataFrame, path):
-    """Distribution of f(M) (counts at the medians with Poisson errors, and completeness-weighted)."""
+def _histogram_figure(path, draw, xlabel: str, title: str, log: bool = False):
+    """A distribution figure: ``draw(ax)`` draws it and returns False where there is nothing to draw."""
     fig = Figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot(111)
-    h = histograms[histograms["quantity"] == "mass_function"] if len(histograms) else histograms
-    if len(h) and h["n"].sum():
-        _hist(ax, histograms, "mass_function", "C0", "candidates (Poisson 68%)", log=True)
-        ax.stairs(h["n_corrected"], np.r_[h["lo"].to_numpy(), h["hi"].iloc[-1]], color="C1", ls="--",
-                  label="weighted by 1 / completeness")
+    if draw(ax):
         ax.legend(fontsize=7)
     else:
         _note(ax, "no candidates")
-    ax.set_xscale("log")
-    ax.set_xlabel("mass function f(M) [Msun]")
+    if log:
+        ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("systems per bin")
-    ax.set_title("mass functions", fontsize=10)
+    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
 
+def plot_mass_function(histograms: pd.DataFrame, path):
+    """Distribution of f(M) (counts at the medians with Poisson errors, and completeness-weighted)."""
+    h = histograms[histograms["quantity"] == "mass_function"] if len(histograms) else histograms
+
+    def draw(ax):
+        if not (len(h) and h["n"].sum()):
+            return False
+        _hist(ax, histograms, "mass_function", "C0", "candidates (Poisson 68%)", log=True)
+        ax.stairs(h["n_corrected"], np.r_[h["lo"].to_numpy(), h["hi"].iloc[-1]], color="C1", ls="--",
+                  label="weighted by 1 / completeness")
+        return True
+
+    return _histogram_figure(path, draw, "mass function f(M) [Msun]", "mass functions", log=True)
+
+
 def plot_mass_ratio(histograms: pd.DataFrame, path):
     """Distribution of q: measured (PB2), minimum (sin i = 1) and over isotropic inclinations."""
-    fig = Figure(figsize=(6.4, 4.0))
-    ax = fig.add_subplot(111)
-    if len(histograms) and histograms[histograms["quantity"] == "q"]["n"].sum():
+
+    def draw(ax):
+        if not (len(histograms) and histograms[histograms["quantity"] == "q"]["n"].sum()):
+            return False
         _hist(ax, histograms, "q_min", "0.5", "q_min = m2_min / m1 (sin i = 1)")
         _hist(ax, histograms, "q", "C0", "q over isotropic inclinations (median)")
         _hist(ax, histograms, "q_measured", "C3", "q measured (PB2)")
@@ -183,14 +218,9 @@ def plot_mass_ratio(histograms: pd.DataFrame, path):
         x = (rows["lo"] + rows["hi"]) / 2
         ax.errorbar(x + 0.02, rows["n_draws_mean"], yerr=rows["n_draws_std"], fmt=".", color="C0", ms=3, lw=0.6,
                     label="q: mean and spread over posterior draws")
-        ax.legend(fontsize=7)
-    else:
-        _note(ax, "no candidates")
-    ax.set_xlabel("mass ratio q = m2 / m1")
-    ax.set_ylabel("systems per bin")
-    ax.set_title("mass ratios", fontsize=10)
-    fig.tight_layout()
-    return _save(fig, path)
+        return True
+
+    return _histogram_figure(path, draw, "mass ratio q = m2 / m1", "mass ratios")
 
 
 def population_figures(tables: dict, folder) -> dict:

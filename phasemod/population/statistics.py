@@ -32,6 +32,7 @@ import pandas as pd
 from scipy import stats
 
 from phasemod import orbit
+from phasemod.config import defaults
 from phasemod.population.columns import (
     FRACTION_COLUMNS,
     HISTOGRAM_COLUMNS,
@@ -41,16 +42,20 @@ from phasemod.population.columns import (
 )
 from phasemod.population.config import PopulationConfig
 from phasemod.population.draws import draw_catalogue
+from phasemod.population.eccentricity import EccentricCompleteness
 from phasemod.population.fraction import fraction_posterior, summarise_posterior
 from phasemod.population.sensitivity import cell_nodes, cell_points, completeness_functions, mean_completeness
 
-__all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table",
+__all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table", "total_fraction",
+           "long_period_row", "ep_completeness",
            "survey_completeness", "systems_table", "histograms", "summary_table", "population_tables"]
 
 #: Statuses of targets that were searched for an orbit.
 SEARCHED = ("binary", "long_period_candidate", "not_detected")
 #: Statuses of targets whose candidate row counts as a detection.
 DETECTED = ("binary", "long_period_candidate")
+#: The injections' eccentricity distribution where the survey's settings are not given (the schema default).
+INJECTED_ECCENTRICITY = defaults("completeness")["eccentricity"]
 #: Status values listed in the summary, in order.
 STATUSES = ("binary", "long_period_candidate", "not_detected", "unsuitable", "failed")
 
@@ -91,12 +96,20 @@ def _m1_of(targets: pd.DataFrame, default_m1: float) -> dict:
 
 
 def sample(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.DataFrame, limits: pd.DataFrame,
-           cfg: PopulationConfig, default_m1: float = 1.8) -> Sample:
-    """Select the searched targets, their completeness functions and m1, and the candidates to count."""
+           cfg: PopulationConfig, default_m1: float = 1.8, injected_eccentricity: dict | None = None) -> Sample:
+    """Select the searched targets, their completeness functions and m1, and the candidates to count.
+
+    Each target's completeness is an :class:`~phasemod.population.eccentricity.EccentricCompleteness`:
+    its injection grid (whose eccentricities were drawn from ``injected_eccentricity``, the
+    ``completeness.eccentricity`` setting; default: the schema's) or its circular detection limits,
+    taking e, and averaging over ``cfg.eccentricity`` (None: the injected distribution) where e is unknown.
+    """
+    injected = injected_eccentricity if injected_eccentricity is not None else INJECTED_ECCENTRICITY
     status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
     searched = [t for t in targets["target"]] if len(targets) else []
     searched = [t for t in searched if status.get(t) in SEARCHED]
-    functions = completeness_functions(searched, completeness, limits)
+    functions = {t: EccentricCompleteness(f, injected, cfg.eccentricity, cfg.n_ecc)
+                 for t, f in completeness_functions(searched, completeness, limits).items()}
     kept = [t for t in searched if t in functions]
     m1_map = _m1_of(targets, default_m1)
     m1 = np.array([m1_map.get(t, default_m1) for t in kept], dtype=float)
@@ -198,12 +211,81 @@ def fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: 
             "n_detected_mean": float(counts.mean()), "n_detected_std": float(counts.std()),
             "completeness_mean": float(c.mean()) if n_t else np.nan, "n_effective": float(c.sum()),
             "fraction_raw": point[b] / n_t if n_t else np.nan, **post, "n_floored": int(floored.sum()),
+            "kind": "corrected",
         })
     return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
 
 
-def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 30) -> pd.DataFrame:
-    """The sample's completeness against period (m2 over m2_range) and against m2 (periods over the bins)."""
+def long_period_row(smp: Sample, targets: pd.DataFrame, span_days: float) -> dict:
+    """The fraction-against-period row of orbits longer than the data: a lower limit.
+
+    A ``long_period_candidate`` target (a peak with fewer than ``detect.min_cycles_binary``
+    cycles in the data, or curvature) has no period to bin, and by default no fit.  The row
+    counts every such target among the searched targets with a completeness, with every
+    target's completeness taken as 1 (what P > span would need is not measured), so its
+    fraction is a lower limit on the fraction of targets with a companion longer than about
+    the span; ``kind`` is ``lower_limit``.  Fitted ones are also in the period bin of their fit.
+
+    Parameters
+    ----------
+    smp : Sample
+    targets : pandas.DataFrame
+        The targets catalogue (``target``, ``status``).
+    span_days : float
+        The median span of the delays [d]: the row's lower period edge.
+    """
+    status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
+    detected = np.array([status.get(t) == "long_period_candidate" for t in smp.targets], dtype=bool)
+    n_t = len(smp.targets)
+    post = summarise_posterior(fraction_posterior(np.ones(n_t), detected)) if n_t else {
+        k: np.nan for k in ("fraction", "fraction_err_minus", "fraction_err_plus", "fraction_mode", "fraction_upper95")}
+    n = int(detected.sum())
+    return {"porb_lo": span_days, "porb_hi": np.inf, "m2_lo": np.nan, "m2_hi": np.nan, "n_targets": n_t,
+            "n_detected": n, "n_detected_mean": float(n), "n_detected_std": 0.0, "completeness_mean": np.nan,
+            "n_effective": np.nan, "fraction_raw": n / n_t if n_t else np.nan, **post, "n_floored": 0,
+            "kind": "lower_limit"}
+
+
+#: Eccentricities of the e-P diagram's completeness map (axis porb_e of survey_completeness).
+EP_ECCENTRICITIES = np.round(np.r_[np.arange(0.0, 0.91, 0.1), 0.95], 2)
+
+
+def _row(axis, col, porb=np.nan, m2=np.nan, e=np.nan):
+    q = np.percentile(col, [15.9, 50, 84.1]) if col.size else [np.nan] * 3
+    return {"axis": axis, "porb": porb, "m2": m2, "e": e,
+            "completeness_mean": float(col.mean()) if col.size else np.nan,
+            "completeness_p16": q[0], "completeness_p50": q[1], "completeness_p84": q[2], "n_targets": int(col.size)}
+
+
+def ep_completeness(smp: Sample, cfg: PopulationConfig, periods, eccentricities=EP_ECCENTRICITIES) -> np.ndarray:
+    """Each target's completeness at every (P, e) for companions of m2 in ``m2_range`` (isotropic).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_targets, len(periods), len(eccentricities))
+    """
+    cells = [(np.array([p]), _m2_nodes(*cfg.m2_range, cfg)) for p in periods]
+    n_cosi = max(2, cfg.n_cosi // 2)
+    out = np.zeros((len(smp.targets), len(periods), len(eccentricities)))
+    points = {}
+    for i, t in enumerate(smp.targets):
+        m1 = float(smp.m1[i])
+        if m1 not in points:
+            points[m1] = cell_points(m1, cells, n_cosi)
+        porb, asini, sizes = points[m1]
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        for j, e in enumerate(eccentricities):
+            out[i, :, j] = np.add.reduceat(smp.functions[t](porb, asini, np.full(porb.size, e)), starts) / sizes
+    return out
+
+
+def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 30, n_ep: int = 20) -> pd.DataFrame:
+    """The sample's completeness against period (m2 over m2_range), against m2 (periods over the bins), over (P, e).
+
+    The axes porb and m2 average over the assumed eccentricities (``population.eccentricity``);
+    axis porb_e gives it at each e of :data:`EP_ECCENTRICITIES` on ``n_ep`` periods (the e-P
+    diagram's boundary).
+    """
     p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
     periods = np.geomspace(p_edges[0], p_edges[-1], n_points)
     masses = np.geomspace(m_edges[0], m_edges[-1], n_points)
@@ -212,14 +294,12 @@ def survey_completeness(smp: Sample, cfg: PopulationConfig, n_points: int = 30) 
     p_nodes = np.concatenate([cell_nodes(lo, hi, max(2, cfg.n_sub // 2)) for lo, hi in zip(p_edges_all[:-1], p_edges_all[1:])])
     cells = [(np.array([p]), m_nodes) for p in periods] + [(p_nodes, np.array([m])) for m in masses]
     cm = completeness_matrix(smp, cells, cfg.n_cosi)
-    rows = []
-    for j, (axis, value) in enumerate([("porb", p) for p in periods] + [("m2", m) for m in masses]):
-        col = cm[:, j]
-        q = np.percentile(col, [15.9, 50, 84.1]) if col.size else [np.nan] * 3
-        rows.append({"axis": axis, "porb": value if axis == "porb" else np.nan, "m2": value if axis == "m2" else np.nan,
-                     "completeness_mean": float(col.mean()) if col.size else np.nan,
-                     "completeness_p16": q[0], "completeness_p50": q[1], "completeness_p84": q[2],
-                     "n_targets": int(col.size)})
+    rows = [_row("porb", cm[:, j], porb=p) for j, p in enumerate(periods)]
+    rows += [_row("m2", cm[:, len(periods) + j], m2=m) for j, m in enumerate(masses)]
+    ep_periods = np.geomspace(p_edges[0], p_edges[-1], n_ep)
+    ep = ep_completeness(smp, cfg, ep_periods)
+    rows += [_row("porb_e", ep[:, j, k], porb=p, e=e) for j, p in enumerate(ep_periods)
+             for k, e in enumerate(EP_ECCENTRICITIES)]
     return pd.DataFrame(rows, columns=list(SURVEY_COMPLETENESS_COLUMNS))
 
 
@@ -239,7 +319,8 @@ def systems_table(smp: Sample, targets: pd.DataFrame, draws: pd.DataFrame, sourc
     own = {}
     if len(smp.candidates) and smp.targets:  # the sample's mean completeness at each candidate's own orbit
         p, a = smp.candidates["porb"].to_numpy(float), smp.candidates["asini"].to_numpy(float)
-        total = sum(smp.functions[s](p, a) for s in smp.targets) / len(smp.targets)
+        e = smp.candidates["e"].to_numpy(float) if "e" in smp.candidates else np.full(p.size, np.nan)
+        total = sum(smp.functions[s](p, a, e) for s in smp.targets) / len(smp.targets)
         own = dict(zip(smp.candidates["target"], total))
     rows = []
     for row in smp.candidates.to_dict("records"):
@@ -339,6 +420,8 @@ def summary_table(targets: pd.DataFrame, smp: Sample, systems: pd.DataFrame, tot
                   ) -> pd.DataFrame:
     """Counts by status and the headline numbers, one row per item."""
     status = targets["status"].value_counts() if len(targets) else pd.Series(dtype=int)
+    status_of = targets.set_index("target")["status"].to_dict() if len(targets) else {}
+    fitted = set(smp.candidates["target"]) if len(smp.candidates) else set()
     items = [("targets", len(targets), "targets in the catalogue")]
     items += [(f"status_{s}", int(status.get(s, 0)), f"targets with status {s}") for s in STATUSES]
     items += [
@@ -347,6 +430,11 @@ def summary_table(targets: pd.DataFrame, smp: Sample, systems: pd.DataFrame, tot
         ("candidates", len(systems), "candidate rows of binary / long_period_candidate targets"),
         ("candidates_counted", int(systems["counted"].sum()) if len(systems) else 0, "candidates in the fractions"),
         ("pb2", int((systems["pulsators"] == 2).sum()) if len(systems) else 0, "PB2 systems"),
+        ("long_period_counted", sum(status_of.get(t) == "long_period_candidate" for t in smp.targets),
+         "long_period_candidate targets among the searched (fraction_period's lower_limit row)"),
+        ("long_period_unfitted", sum(status_of.get(t) == "long_period_candidate" and t not in fitted
+                                     for t in smp.targets),
+         "of those, without a fit: in no period or mass bin"),
         ("draws_from_chains", sum(v == "chains" for v in sources.values()), "candidates drawn from their chain files"),
     ]
     seg = targets["segment_days"] if "segment_days" in targets else pd.Series(dtype=float)
@@ -363,8 +451,19 @@ def summary_table(targets: pd.DataFrame, smp: Sample, systems: pd.DataFrame, tot
                         columns=list(SUMMARY_COLUMNS))
 
 
+def total_fraction(smp: Sample, cfg: PopulationConfig, draws: pd.DataFrame, medians: pd.DataFrame) -> dict:
+    """The survey's headline binary fraction: the whole period range and ``m2_range`` as one bin.
+
+    Parameters are those of :func:`fraction_table`; returns its one row as a dict.
+    """
+    total_cfg = PopulationConfig(**{**cfg.as_dict(), "porb_bins": [cfg.porb_bins[0], cfg.porb_bins[-1]]})
+    c_total = completeness_matrix(smp, [(mass_cells(cfg)[0][0], _m2_nodes(*cfg.m2_range, cfg))], cfg.n_cosi)
+    return fraction_table(smp, c_total, draws, medians, "porb", total_cfg).iloc[0].to_dict()
+
+
 def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.DataFrame,
-                      limits: pd.DataFrame, config=None, chains=None, seed: int = 0, default_m1: float = 1.8) -> dict:
+                      limits: pd.DataFrame, config=None, chains=None, seed: int = 0, default_m1: float = 1.8,
+                      injected_eccentricity: dict | None = None) -> dict:
     """Every population table of a survey.
 
     Parameters
@@ -380,6 +479,8 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         The survey seed.
     default_m1 : float
         m1 [Msun] where neither the targets nor the candidates give one.
+    injected_eccentricity : dict, optional
+        The ``completeness.eccentricity`` setting the injections were drawn with (default: the schema's).
 
     Returns
     -------
@@ -391,7 +492,7 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
     """
     cfg = PopulationConfig.from_any(config)
     targets = targets if len(targets) else pd.DataFrame({"target": pd.Series(dtype=str), "status": pd.Series(dtype=str)})
-    smp = sample(targets, candidates, completeness, limits, cfg, default_m1)
+    smp = sample(targets, candidates, completeness, limits, cfg, default_m1, injected_eccentricity)
     m1_map = dict(zip(smp.targets, smp.m1)) | {t: m for t, m in _m1_of(targets, default_m1).items() if t not in smp.index}
     draws, sources = draw_catalogue(smp.candidates, m1_map, cfg.n_draws, seed, chains if cfg.use_chains else None,
                                     cfg.m2_prior, default_m1, support=(cfg.m2_bins[0], cfg.m2_bins[-1]))
@@ -401,17 +502,20 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         pd.DataFrame(columns=["target", "porb", "m2"])
     c_period = completeness_matrix(smp, period_cells(cfg), cfg.n_cosi)
     c_mass = completeness_matrix(smp, mass_cells(cfg), cfg.n_cosi)
-    total_cfg = PopulationConfig(**{**cfg.as_dict(), "porb_bins": [cfg.porb_bins[0], cfg.porb_bins[-1]]})
-    # the whole period range and m2_range as one bin: the survey's headline binary fraction
-    c_total = completeness_matrix(smp, [(mass_cells(cfg)[0][0], _m2_nodes(*cfg.m2_range, cfg))], cfg.n_cosi)
-    total = fraction_table(smp, c_total, counted_draws, medians, "porb", total_cfg).iloc[0].to_dict()
+    total = total_fraction(smp, cfg, counted_draws, medians)
+    f_period = fraction_table(smp, c_period, counted_draws, medians, "porb", cfg)
+    summary = summary_table(targets, smp, systems, total, sources)
+    if cfg.long_period:
+        span = float(summary.set_index("item")["value"].get("median_span_days", np.nan))
+        f_period = pd.concat([f_period, pd.DataFrame([long_period_row(smp, targets, span)])], ignore_index=True)
+        f_period = f_period.astype({"kind": str})
     out = {
-        "fraction_period": (fraction_table(smp, c_period, counted_draws, medians, "porb", cfg), FRACTION_COLUMNS),
+        "fraction_period": (f_period, FRACTION_COLUMNS),
         "fraction_mass": (fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg), FRACTION_COLUMNS),
         "survey_completeness": (survey_completeness(smp, cfg), SURVEY_COMPLETENESS_COLUMNS),
         "systems": (systems, SYSTEM_COLUMNS),
         "histograms": (histograms(systems, draws, cfg), HISTOGRAM_COLUMNS),
     }
-    out["summary"] = (summary_table(targets, smp, systems, total, sources), SUMMARY_COLUMNS)
+    out["summary"] = (summary, SUMMARY_COLUMNS)
     out["draws"] = draws
     return out

@@ -19,6 +19,7 @@ from scipy import stats
 from phasemod import orbit
 from phasemod.population import draws as pdraws
 from phasemod.population.config import PopulationConfig
+from phasemod.population.eccentricity import eccentricity_nodes, first_harmonic
 from phasemod.population.fraction import FRACTION_GRID, fraction_posterior, summarise_posterior
 from phasemod.population.geometry import asini_of_masses, inclination_weights, m2_of_mass_function
 from phasemod.population.sensitivity import GridCompleteness, LimitCompleteness
@@ -92,7 +93,10 @@ def test_grid_completeness_interpolates_and_limit_completeness_steps():
     f = GridCompleteness(rows.sample(frac=1.0, random_state=1))  # row order does not matter
     thr = s.truth["threshold"].iloc[0]
     p, a = np.array([50.0, 300.0, 700.0]), np.array([0.5, 1.0, 3.0]) * thr
-    np.testing.assert_allclose(f(p, a), true_completeness(p, a, thr), atol=0.08)
+    # the synthetic injections drew e uniform on 0-0.8: the grid is the completeness averaged over them
+    xi = first_harmonic(eccentricity_nodes(s.injected_eccentricity)).ravel()
+    truth = np.mean([true_completeness(p, a * x, thr) for x in xi], axis=0)
+    np.testing.assert_allclose(f(p, a), truth, atol=0.08)
     assert f(np.array([100.0]), np.array([1e-3]))[0] < 0.05 and f(np.array([100.0]), np.array([1e6]))[0] > 0.99
     lim = LimitCompleteness(s.limits[s.limits["target"] == "syn00000"])
     assert list(lim(np.array([100.0, 100.0]), np.array([0.5, 2.0]) * thr)) == [0.0, 1.0]
@@ -109,12 +113,15 @@ def test_a_synthetic_survey_returns_its_binary_fraction_within_the_errors():
     out = population_tables(s.targets, s.candidates, s.completeness, s.limits, FAST, seed=5)
     period, mass = out["fraction_period"][0], out["fraction_mass"][0]
     assert (period["n_targets"] == 800).all()  # unsuitable targets count nowhere
+    assert list(period["kind"]) == ["corrected"] * 5 + ["lower_limit"] and period["n_detected"].iloc[-1] == 0
+    period = period.iloc[:5]
     for frame in (period, mass):
         z, truth = _z(frame, s)
         assert np.all(np.abs(z) < 3.0), (frame, truth)
     # the correction matters: the raw detected share is far below the truth where completeness is low
-    z_raw = (period["fraction_raw"] - _z(period, s)[1]) / period["fraction_err_plus"]
-    assert z_raw.min() < -3
+    truth = _z(period, s)[1]
+    k = int(np.argmin(period["completeness_mean"].to_numpy()))
+    assert period["completeness_mean"].iloc[k] < 0.4 and period["fraction_raw"].iloc[k] < 0.5 * truth[k]
     summary = out["summary"][0].set_index("item")["value"]
     total = true_fraction(s, 10.0, 3000.0, 0.08, 2.0)
     err = summary["total_fraction_err_plus"] if summary["total_fraction"] < total else summary["total_fraction_err_minus"]
@@ -158,7 +165,7 @@ def test_a_survey_without_candidates_gives_every_table():
     assert s.candidates.empty
     out = population_tables(s.targets, s.candidates.iloc[:0], s.completeness, s.limits, FAST)
     period = out["fraction_period"][0]
-    assert len(period) == 5 and (period["n_detected"] == 0).all()
+    assert len(period) == 5 + 1 and (period["n_detected"] == 0).all()  # five bins and P > span
     assert (period["fraction_upper95"] < 0.5).all() and (period["fraction_mode"] < 1e-3).all()
     assert out["systems"][0].empty and len(out["histograms"][0])
     # and without any target either
@@ -251,6 +258,29 @@ def test_crossmatch_tabulates_found_missed_new_and_agreement(tmp_path):
         cm.read_published(bad)
 
 
+def test_long_period_candidates_without_a_fit_are_counted_as_a_lower_limit_beyond_the_span():
+    # Detected companions of P > 1000 d are left unfitted long_period_candidate targets (the survey's
+    # default): they are in no period or mass bin, and the row P > span counts them over the searched.
+    s = synthetic_survey(600, 0.5, seed=6, long_period_beyond=1000.0)
+    lpc = set(s.targets.loc[s.targets["status"] == "long_period_candidate", "target"])
+    assert len(lpc) > 10 and not lpc & set(s.candidates["target"])
+    out = population_tables(s.targets, s.candidates, s.completeness, s.limits, FAST, seed=2)
+    f, summ = out["fraction_period"][0], out["summary"][0].set_index("item")["value"]
+    row = f[f["kind"] == "lower_limit"].iloc[0]
+    assert (f["kind"] == "corrected").sum() == 5 and np.isinf(row["porb_hi"])
+    assert row["porb_lo"] == summ["median_span_days"] == 1450.0
+    assert row["n_detected"] == len(lpc) == summ["long_period_counted"] == summ["long_period_unfitted"]
+    assert row["n_targets"] == 600 and row["fraction_raw"] == pytest.approx(len(lpc) / 600)
+    # a lower limit: below the truth of every companion longer than 1000 d (their completeness < 1)
+    truth = true_fraction(s, 1000.0, 3000.0, 0.0125, 2.0)
+    assert row["fraction"] - 2 * row["fraction_err_minus"] < truth
+    assert row["fraction"] == pytest.approx(len(lpc) / 600, abs=2 * row["fraction_err_minus"])
+    assert not lpc & set(out["systems"][0]["target"])
+    # without the row, the table is the five bins
+    plain = population_tables(s.targets, s.candidates, s.completeness, s.limits, {**FAST, "long_period": False}, seed=2)
+    assert len(plain["fraction_period"][0]) == 5
+
+
 def test_the_report_pages_show_the_status_counts_the_fraction_and_every_candidate(tmp_path):
     from html.parser import HTMLParser
 
@@ -291,7 +321,8 @@ def test_the_report_pages_show_the_status_counts_the_fraction_and_every_candidat
                       "unsuitable": 3, "failed": 0}
     total = out["summary"][0].set_index("item").loc["total_fraction", "value"]
     assert f"{total:.3f}" in "".join(page.text)
-    assert len(page.tables["fraction_period"]) == 6 and len(page.tables["fraction_mass"]) == 6
+    # header, five bins (and against period the row of orbits longer than the data)
+    assert len(page.tables["fraction_period"]) == 7 and len(page.tables["fraction_mass"]) == 6
     cands = Tables()
     cands.feed((tmp_path / "c.html").read_text())
     rows = cands.tables["candidates"]
