@@ -6,6 +6,7 @@ Modules, in the order the statistics are built:
 * :mod:`~phasemod.population.geometry`: a1 sin i / c from masses, m2 from f(M), isotropic inclinations;
 * :mod:`~phasemod.population.sensitivity`: each target's completeness over (P, a1 sin i / c), averaged
   over a bin of companions;
+* :mod:`~phasemod.population.eccentricity`: the completeness of eccentric orbits (their first harmonic);
 * :mod:`~phasemod.population.draws`: posterior draws of each candidate (chains or catalogue quantiles);
 * :mod:`~phasemod.population.fraction`: the binary fraction of a bin as a posterior;
 * :mod:`~phasemod.population.statistics`: every table of the ``population`` rule;
