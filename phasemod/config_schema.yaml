@@ -423,6 +423,24 @@ properties:
         minimum: 10
         default: 100
         description: Orbit-free curves (random sign patterns) drawn for that false-alarm probability.
+      beat_fraction:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.5
+        description: >-
+          A time-delay peak is a beat, not an orbit, when at least this share of its phase modulation (the
+          modes' chi^2 at the peak) lies in modes whose segment amplitudes swing at the same frequency by as
+          much as their phases (a beat with an unresolved neighbour, such as a rotational multiplet component,
+          moves both; an orbit moves only the phase); a beat is prewhitened like a peak not common to all
+          modes.  0 switches the test off.
+      beat_am_snr:
+        type: number
+        minimum: 0
+        default: 4.0
+        description: >-
+          S/N of a mode's amplitude modulation at the peak frequency (against the mean of its amplitude
+          spectrum nearby) from which that mode counts as beating.
       sign_blind_fap:
         type: number
         minimum: 0

@@ -58,7 +58,7 @@ from phasemod.detection.search import (
 from phasemod.detection.significance import null_fap, null_snr_for_fap, permutation_fap
 from phasemod.detection.signblind import sign_blind_peak, sign_blind_spectrum
 from phasemod.seeding import target_rng
-from phasemod.timedelays import mode_deviations, null_delays
+from phasemod.timedelays import beat_signature, mode_deviations, null_delays
 
 __all__ = ["STATUSES", "DETECTION_COLUMNS", "classify", "spurious_list"]
 
@@ -105,6 +105,8 @@ DETECTION_COLUMNS = {
         "peaks rejected as not common to all modes (beats of unresolved modes) and prewhitened",
     ),
     "spurious_frequencies": ("c/d", "';'-separated frequencies of the rejected (prewhitened) peaks"),
+    "n_beats": ("", "of those, peaks rejected because the modes carrying them swing in amplitude as much as in phase (beats with unresolved neighbours, e.g. rotational multiplets)"),
+    "beat_fraction": ("", "share of the reported peak's phase modulation in modes whose amplitudes swing with it (0 for an orbit, ~1 for a beat; NaN if not measured)"),
     "detection_method": ("", "coherent (mean delays) | sign_blind (modes' powers, two pulsators) | curvature | none"),
     "sign_blind_period": ("d", "period of the highest peak of the sign-blind search (if it ran)"),
     "sign_blind_power": ("", "sign-blind statistic at that peak (sum over modes of power / noise power; mean n for noise)"),
@@ -128,12 +130,28 @@ def _row_template(target, cfg) -> dict:
         snr_threshold=cfg.snr_threshold,
         snr_threshold_effective=cfg.snr_threshold,
         n_spurious=0,
+        n_beats=0,
         spurious_frequencies="",
         consistency_p=1.0,
         n_segments=0,
         detection_method="none",
     )
     return row
+
+
+def _beat_fraction(delays: pd.DataFrame, frequency: float, cfg: DetectConfig) -> float:
+    """Share of the phase modulation at ``frequency`` [c/d] in beating modes (NaN if switched off or unmeasurable)."""
+    if cfg.beat_fraction <= 0:
+        return np.nan
+    return float(beat_signature(delays, frequency, am_snr_min=cfg.beat_am_snr)["fraction"])
+
+
+def _masked_text(n_spurious: int, n_beats: int) -> str:
+    """The reason's note on prewhitened peaks."""
+    if not n_spurious:
+        return ""
+    beats = f", {n_beats} of them beats (amplitude modulated with the phase)" if n_beats else ""
+    return f"; {n_spurious} peak(s) not common to all modes prewhitened{beats}"
 
 
 def _null_curves(delays: pd.DataFrame, t: np.ndarray, n_draws: int = 16, seed: int = 0):
@@ -201,7 +219,8 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
     modes = mode_curves(delays)
     mid, span = search.t_mid, search.span
 
-    spurious = []  # refined frequencies [c/d] of peaks not common to all modes
+    spurious = []  # refined frequencies [c/d] of peaks not common to all modes, or beats
+    n_beats = 0  # of those, consistent peaks that the modes' amplitude modulation shows to be beats
     leftover = False  # a significant but inconsistent peak remains after max_peaks prewhitenings
     while True:
         peak = {k: float(v[0]) for k, v in search.peak_statistics(y).items() if k != "amp"}
@@ -218,9 +237,14 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
             cfg.consistency_antiphase,
         )
         row["consistency_p"] = check["p"]
-        if check["p"] >= cfg.consistency_alpha:
+        consistent = check["p"] >= cfg.consistency_alpha
+        # common to all modes, but an orbit only if the modes' amplitudes do not swing with it
+        beat = _beat_fraction(delays, f0, cfg) if consistent else np.nan
+        if consistent and not beat >= cfg.beat_fraction > 0:
             peak["peak_frequency"] = f0
+            row["beat_fraction"] = beat
             break
+        n_beats += int(consistent)
         if len(spurious) >= cfg.max_peaks:
             leftover = True
             break
@@ -241,6 +265,7 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
         peak_amplitude=peak["peak_amplitude"],
         noise=peak["noise"],
         n_spurious=len(spurious),
+        n_beats=n_beats,
         spurious_frequencies=";".join(f"{f:.6f}" for f in spurious),
     )
     if cfg.n_permutations > 0:
@@ -249,7 +274,7 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
     curv = {k: float(v[0]) for k, v in search.curvature_statistics(y).items()}
     row["curvature_fap"] = curv["curvature_fap"]
     row["delta_bic"] = curv["delta_bic"]
-    masked = f"; {len(spurious)} peak(s) not common to all modes prewhitened" if spurious else ""
+    masked = _masked_text(len(spurious), n_beats)
     period = 1.0 / peak["peak_frequency"]
 
     # The star's own orbit-free noise (red wander, beats, leakage): its curves' highest-peak S/N
@@ -359,7 +384,8 @@ def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked)
     alone is the coherent search's), and the period has
     ``min_cycles_binary`` cycles in the data; with three modes or more, the
     modes' deviations from each other (where an orbit cancels) must carry
-    less than half of the statistic at the peak.
+    less than half of the statistic at the peak, and the peak must not be a
+    beat (:func:`_beat_fraction`).
     """
     sb = sign_blind_peak(modes, seg, cfg, prewhiten=spurious)
     if not np.isfinite(sb["frequency"]):
@@ -373,6 +399,8 @@ def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked)
     both_signs = np.any(strong & (check["signs"] > 0)) and np.any(strong & (check["signs"] < 0))
     if check["p"] < cfg.consistency_alpha or not both_signs:
         return
+    if _beat_fraction(delays, sb["frequency"], cfg) >= cfg.beat_fraction > 0:
+        return  # the modes' amplitudes swing with their phases: beats, not two stars in an orbit
     if len(modes) >= 3 and cfg.null_fap > 0:
         # The modes' own deviations from each other (where the orbit cancels, in either sign):
         # if they carry half the statistic at the peak, it is the modes' own signals, not an orbit.

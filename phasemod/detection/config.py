@@ -68,6 +68,12 @@ class DetectConfig:
         0 switches the test off.
     null_draws : int
         Orbit-free curves (random sign patterns) of that test.
+    beat_fraction : float
+        A peak whose phase modulation lies at least at this share in modes
+        whose amplitudes swing with it (:func:`phasemod.timedelays.beat_signature`)
+        is a beat and prewhitened; 0 switches the test off.
+    beat_am_snr : float
+        S/N of a mode's amplitude modulation from which it counts as beating.
     sign_blind_fap : float
         False-alarm probability of a sign-blind (PB2) detection
         (:mod:`phasemod.detection.signblind`); 0 switches the search off.
@@ -95,6 +101,8 @@ class DetectConfig:
     null_noise: bool = _default("null_noise")
     null_fap: float = _default("null_fap")
     null_draws: int = _default("null_draws")
+    beat_fraction: float = _default("beat_fraction")
+    beat_am_snr: float = _default("beat_am_snr")
     sign_blind_fap: float = _default("sign_blind_fap")
     max_peaks: int = _default("max_peaks")
     n_permutations: int = _default("n_permutations")
@@ -150,6 +158,8 @@ class DetectConfig:
                 raise ValueError(f"detect config: {name} must be in (0, 1), got {getattr(self, name)}")
         if not 0 <= self.null_fap < 1:
             raise ValueError(f"detect config: null_fap must be in [0, 1), got {self.null_fap}")
+        if not 0 <= self.beat_fraction <= 1:
+            raise ValueError(f"detect config: beat_fraction must be in [0, 1], got {self.beat_fraction}")
         if self.null_draws < 10:
             raise ValueError(f"detect config: null_draws must be >= 10, got {self.null_draws}")
         if self.max_peaks < 1 or self.min_segments < 5 or self.mask_harmonics < 1:

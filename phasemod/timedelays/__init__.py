@@ -10,13 +10,16 @@
   orbit (:func:`adaptive_time_delays`, :func:`choose_segment_length`).
 * :mod:`~phasemod.timedelays.beats`: beat signals of unresolved mode pairs
   removed (:func:`remove_beat_signals`, paper Sect 3.1.2).
+* :mod:`~phasemod.timedelays.modulation`: a periodicity with amplitude
+  modulation as large as its phase modulation is a beat, not an orbit
+  (:func:`beat_signature`).
 * :mod:`~phasemod.timedelays.noise`: the noise model of real delays, each
   mode's white scale and excess (wander, beats) measured against the other
   modes (:func:`mode_noise`, :func:`apply_noise_model`).
 * :mod:`~phasemod.timedelays.hound`: the one-star hound (modes, then delays)
   with the survey's settings.
 
-Data flow: segments -> periodicity -> adaptive; beats and noise use segments only.
+Data flow: segments -> modulation -> periodicity -> adaptive; beats and noise use segments only.
 """
 
 from phasemod.timedelays.adaptive import (
@@ -27,6 +30,7 @@ from phasemod.timedelays.adaptive import (
     resolved_modes,
 )
 from phasemod.timedelays.beats import remove_beat_signals
+from phasemod.timedelays.modulation import beat_signature, modulation_at
 from phasemod.timedelays.noise import (
     NOISE_COLUMNS,
     apply_noise_model,
@@ -63,6 +67,8 @@ __all__ = [
     "fitted_partners",
     "adaptive_time_delays",
     "remove_beat_signals",
+    "modulation_at",
+    "beat_signature",
     "NOISE_COLUMNS",
     "mode_noise",
     "apply_noise_model",

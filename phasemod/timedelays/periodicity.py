@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from phasemod.photometry import spectrum
+from phasemod.timedelays.modulation import beat_signature
 from phasemod.timedelays.segments import weighted_mean_delay
 
 __all__ = ["shared_by_modes", "incoherent_spectrum", "dominant_period"]
@@ -94,13 +95,16 @@ def incoherent_spectrum(delays: pd.DataFrame, fmin: float, fmax: float, oversamp
 
 
 def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n_peaks=5, min_shared=0.5,
-                    incoherent=True):
+                    incoherent=True, beat_fraction=0.5):
     """Strongest periodicity of the weighted-mean delays that all modes share.
 
     The ``n_peaks`` highest local maxima of the spectrum are tried in turn; the
     first one that survives leaving out any single mode (:func:`shared_by_modes`
-    >= ``min_shared``) is returned, so a beat signal confined to one mode is
-    not taken for an orbit.  With ``incoherent`` (and two or more modes) the
+    >= ``min_shared``) and is not a beat (less than ``beat_fraction`` of it in
+    modes whose amplitudes swing with their phases,
+    :func:`phasemod.timedelays.beat_signature`; 0 switches that off) is
+    returned, so a beat signal confined to one mode, or the beats of several
+    modes with the same rotational splitting, are not taken for an orbit.  With ``incoherent`` (and two or more modes) the
     sign-blind combination of the modes' spectra (:func:`incoherent_spectrum`)
     is searched the same way, and its peak wins if its S/N is higher: the
     delays of two pulsators in one orbit are in antiphase, and their weighted
@@ -134,8 +138,11 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
     grid, amp = spectrum.amplitude_spectrum(t, tau, fmin=1.0 / pmax, fmax=1.0 / pmin, oversample=oversample, weights=1 / err**2)
     noise = np.mean(amp)
     best = (np.nan, 0.0, 0.0)
+    def beat(freq):
+        return beat_fraction > 0 and beat_signature(delays, freq)["fraction"] >= beat_fraction
+
     for k in _highest_maxima(amp, n_peaks):
-        if shared_by_modes(delays, grid[k]) >= min_shared:
+        if shared_by_modes(delays, grid[k]) >= min_shared and not beat(grid[k]):
             best = (1.0 / grid[k], float(amp[k]), float(amp[k] / noise))
             break
     if not incoherent or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
@@ -143,7 +150,7 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
     # two pulsators: modes in antiphase can cancel in the mean, not in the sign-blind combination
     grid, z, mode_noise = incoherent_spectrum(delays, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
     for k in _highest_maxima(z, n_peaks):
-        if shared_by_modes(delays, grid[k], mode_noise=mode_noise) >= min_shared:
+        if shared_by_modes(delays, grid[k], mode_noise=mode_noise) >= min_shared and not beat(grid[k]):
             if z[k] / np.mean(z) > best[2]:
                 best = (1.0 / grid[k], float(spectrum.amplitude_at(t, tau, grid[k], weights=1 / err**2)),
                         float(z[k] / np.mean(z)))
