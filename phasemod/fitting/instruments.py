@@ -48,7 +48,7 @@ from phasemod.fitting.likelihood import DelayData, orbit_model_kernel
 from phasemod.fitting.problem import ESC, JIT, PSI, A, OrbitProblem, P, X, Y, orbit_from_sampled
 
 __all__ = ["instrument_groups", "InstrumentProblem", "with_instrument_zero_points", "instrument_offsets",
-           "REFERENCE_ORDER", "GAIN_PERIODS", "tess_gain", "linear_solution"]
+           "REFERENCE_ORDER", "GAIN_PERIODS", "tess_gain", "linear_solution", "offset_factor"]
 
 #: Instruments in the order their zero points are referred to: the first present is the reference
 #: (its offset is ``tau0``), each later one gets an offset of its own.
@@ -339,6 +339,44 @@ def instrument_offsets(result, delays: pd.DataFrame, width: float | None = None,
 GAIN_PERIODS = (10.0, 10_000.0, 40)
 
 
+def offset_factor(delays: pd.DataFrame, porb) -> np.ndarray:
+    """How much a free zero point per instrument widens a circular orbit's amplitude error, per period.
+
+    For each period ``P`` the delays' times and errors are fitted by least squares with
+    ``a cos(2 pi t / P) + b sin(2 pi t / P) + tau0 + gradient (t - t_mid)``, once with one zero point and
+    once with one per instrument; the factor is the ratio of the amplitude errors
+    (root mean of the variances of ``a`` and ``b``: averaged over the orbital phase).
+    1 where the offset costs nothing (periods the curve's shape within each mission pins down),
+    large where the level across the gap carried the orbit.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        ``time`` [d], ``tau_err`` [s] and ``instrument`` of the delays (the ``mean`` rows).
+    porb : array_like
+        Periods [d].
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    t = delays["time"].to_numpy(dtype=float)
+    w = 1.0 / delays["tau_err"].to_numpy(dtype=float)
+    label = _labels(delays)
+    others = [(label == name).astype(float) for name in pd.unique(label)[1:]]
+    u = t - 0.5 * (t.min() + t.max())
+    out = []
+    for p in np.atleast_1d(np.asarray(porb, dtype=float)):
+        x = 2.0 * np.pi * t / p
+        base = np.column_stack([np.cos(x), np.sin(x), np.ones(t.size), u])
+        var = []
+        for design in (base, np.column_stack([base, *others]) if others else base):
+            cov = np.linalg.pinv((design * w[:, None] ** 2).T @ design)
+            var.append(0.5 * (cov[0, 0] + cov[1, 1]))
+        out.append(np.sqrt(var[1] / var[0]))
+    return np.array(out)
+
+
 def tess_gain(delays: pd.DataFrame, porb=None, m1=None, config=None, target: str = "", seed: int = 0):
     """Detection limits of a Kepler + TESS star with and without its TESS delays: what TESS adds.
 
@@ -367,7 +405,11 @@ def tess_gain(delays: pd.DataFrame, porb=None, m1=None, config=None, target: str
         One row per period: ``porb`` [d], ``asini_limit_kepler``, ``asini_limit_joint`` [s],
         ``m2_limit_kepler``, ``m2_limit_joint`` [Msun] and ``gain`` (Kepler's a1 sin i / c
         limit over the joint one: above 1 where TESS lowers it), ``best`` (the lower limit of the two
-        [s]: a survey may use either delay set) and ``best_from`` (``kepler`` or ``kepler+tess``).
+        [s]: a survey may use either delay set) and ``best_from`` (``kepler`` or ``kepler+tess``);
+        ``offset_factor`` (:func:`offset_factor`: how much a free TESS zero point widens a circular
+        orbit's amplitude error) and ``asini_limit_joint_offset`` = ``asini_limit_joint x offset_factor``
+        [s], an estimate of the joint limit with the passband offset unknown (the detection itself fits
+        one zero point).
 
     Raises
     ------
@@ -393,6 +435,9 @@ def tess_gain(delays: pd.DataFrame, porb=None, m1=None, config=None, target: str
     table = pd.DataFrame(out)
     with np.errstate(invalid="ignore", divide="ignore"):
         table["gain"] = table["asini_limit_kepler"] / table["asini_limit_joint"]
+    mean = delays[delays["mode"].astype(str) == "mean"] if "mode" in delays.columns else delays
+    table["offset_factor"] = offset_factor(mean, porb)
+    table["asini_limit_joint_offset"] = table["asini_limit_joint"] * table["offset_factor"]
     joint_better = table["asini_limit_joint"] < table["asini_limit_kepler"]
     table["best"] = np.where(joint_better, table["asini_limit_joint"], table["asini_limit_kepler"])
     table["best_from"] = np.where(joint_better, "kepler+tess", "kepler")
