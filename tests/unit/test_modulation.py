@@ -100,7 +100,7 @@ def test_the_detection_does_not_call_a_shared_rotational_beat_an_orbit(beat_and_
     fooled = detection.classify(beat, {"null_fap": 0.0, "beat_fraction": 0.0})
     assert fooled["status"] == "binary" and fooled["peak_period"] == pytest.approx(1 / SPLIT, rel=0.02)
     assert row["status"] == "not_detected"
-    assert row["n_beats"] >= 1
+    assert row["n_beat_peaks"] >= 1
     found = detection.classify(orbit, {"null_fap": 0.0})
     assert found["status"] == "binary" and found["peak_period"] == pytest.approx(1 / SPLIT, rel=0.01)
     assert found["beat_fraction"] < 0.1
