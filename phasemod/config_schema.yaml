@@ -28,6 +28,17 @@ properties:
       survey"), so they hold between half and all of this many on average. One Python process handles a
       whole batch per stage; each job costs ~3 s of start-up (measured with full batches: 9 per cent
       overhead at 50, 27 per cent at 10; docs/performance).
+  job_memory_mb:
+    type: [number, "null"]
+    exclusiveMinimum: 0
+    default: 2000
+    description: >-
+      Memory of one batch job [MB = 1e6 bytes]: the SLURM profile's smallest per-batch mem_mb (2000, ingest
+      and filter). Before each target, every stage estimates from its number of points (and the batch's light
+      curves it holds) what the job will need (phasemod.survey.memory, docs/robustness.md); a target that
+      would not fit becomes a `failed` row with the reason instead of the whole batch job being killed for
+      running out of memory. A full Kepler short-cadence star (2 million points) needs ~1.5 GB. null = no
+      check (ingest.max_points still is).
   m1:
     type: number
     exclusiveMinimum: 0
