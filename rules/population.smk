@@ -27,6 +27,7 @@ rule population:
         chains=expand(f"{RESULTS}/chains/{{batch}}", batch=BATCHES),
         vetting=expand(f"{RESULTS}/figures/vetting/{{batch}}", batch=BATCHES),
         orbits=expand(f"{RESULTS}/figures/orbits/{{batch}}", batch=BATCHES),
+        survey_limits=f"{RESULTS}/figures/survey_limits.png",
     output:
         tables=[f"{RESULTS}/population/{name}.parquet" for name in POPULATION_TABLES],
         figures=[

@@ -14,7 +14,7 @@ tables = run_population(
     Path(sm.output.tables[0]).parent, Path(sm.output.figures[0]).parent,
     {"summary": sm.output.summary_page, "candidates": sm.output.candidates_page, "per_candidate": sm.output.pages},
     sm.params.config, provenance(sm.params.config, stage="population"), chains_dirs=sm.input.chains,
-    vetting_dirs=sm.input.vetting, orbit_dirs=sm.input.orbits)
+    vetting_dirs=sm.input.vetting, orbit_dirs=sm.input.orbits, limits_figure=sm.input.survey_limits)
 summary = tables["summary"][0].set_index("item")["value"]
 logging.info("population: %d candidates counted; binary fraction %.3f -%.3f +%.3f", summary["candidates_counted"],
              summary["total_fraction"], summary["total_fraction_err_minus"], summary["total_fraction_err_plus"])

@@ -11,7 +11,6 @@ exists).  A figure that does not exist is named as missing on the page.
 
 from __future__ import annotations
 
-import base64
 import html
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from phasemod.ids import check_target_id
-from phasemod.population.html import table_html
+from phasemod.population.html import image_html, table_html
 from phasemod.survey.catalogue import CANDIDATE_COLUMNS
 
 __all__ = ["CORNER_PARAMETERS", "corner_figure", "find_figures", "candidate_page", "candidate_pages"]
@@ -85,15 +84,7 @@ def find_figures(folders, target: str, suffix: str) -> Path | None:
     return None
 
 
-def _image(path, alt):
-    if path is None or not Path(path).is_file():
-        return f"<p><i>{html.escape(alt)}: no figure</i></p>"
-    data = base64.b64encode(Path(path).read_bytes()).decode()
-    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}" style="max-width:100%">' \
-           f"<figcaption>{html.escape(alt)}</figcaption></figure>"
-
-
-def candidate_page(row: dict, system: dict, images: dict, path) -> Path:
+def candidate_page(row: dict, system: dict, images: dict, path, back: str | None = None) -> Path:
     """One candidate's page: the population row, its catalogue row (with units) and the figures.
 
     Parameters
@@ -106,13 +97,16 @@ def candidate_page(row: dict, system: dict, images: dict, path) -> Path:
         ``{caption: path or None}``, in the order shown.
     path : path
         Output HTML.
+    back : str, optional
+        Relative link to the candidate table.
     """
     target = check_target_id(row["target"])
     catalogue = pd.DataFrame([{"column": k, "value": v, "unit": CANDIDATE_COLUMNS.get(k, ("", ""))[0],
                                "meaning": CANDIDATE_COLUMNS.get(k, ("", ""))[1]} for k, v in row.items()])
     catalogue["value"] = catalogue["value"].map(lambda v: v if isinstance(v, (int, float, np.number, bool)) else str(v))
     pop = pd.DataFrame([{"column": k, "value": v} for k, v in system.items()])
-    body = (f"<h2>Figures</h2>{''.join(_image(p, c) for c, p in images.items())}"
+    nav = f'<p><a id="back" href="{html.escape(back)}">all candidates</a></p>' if back else ""
+    body = (f"{nav}<h2>Figures</h2>{''.join(image_html(p, c) for c, p in images.items())}"
             f"<h2>Population row</h2>{table_html(pop, sortable=False, table_id='population')}"
             f"<h2>Catalogue row (candidates.parquet)</h2>{table_html(catalogue, sortable=False, table_id='catalogue')}")
     page = (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(target)}</title></head>"
@@ -124,7 +118,7 @@ def candidate_page(row: dict, system: dict, images: dict, path) -> Path:
 
 
 def candidate_pages(candidates: pd.DataFrame, systems: pd.DataFrame, draws: pd.DataFrame, folder,
-                    vetting_dirs=(), orbit_dirs=()) -> list:
+                    vetting_dirs=(), orbit_dirs=(), back: str | None = None) -> list:
     """A page (``{target}.html``) and a corner plot (``{target}_posterior.png``) for every candidate.
 
     Parameters
@@ -135,6 +129,8 @@ def candidate_pages(candidates: pd.DataFrame, systems: pd.DataFrame, draws: pd.D
         Output folder (created, also when there is no candidate).
     vetting_dirs, orbit_dirs : iterable of path
         Folders of the survey's vetting (``{target}_vetting.png``) and orbit (``{target}_orbit.png``) figures.
+    back : str, optional
+        Relative link from a page to the candidate table.
 
     Returns
     -------
@@ -156,5 +152,5 @@ def candidate_pages(candidates: pd.DataFrame, systems: pd.DataFrame, draws: pd.D
         images = {"vetting: spectrum, per-mode delays, time-delay periodogram": find_figures(vetting_dirs, target, "_vetting.png"),
                   "orbit fit: delays against time and phase": find_figures(orbit_dirs, target, "_orbit.png"),
                   "posterior (m2 over isotropic inclinations)": corner}
-        pages.append(candidate_page(row, sys_rows[target], images, folder / f"{target}.html"))
+        pages.append(candidate_page(row, sys_rows[target], images, folder / f"{target}.html", back))
     return pages

@@ -7,13 +7,15 @@ is escaped.
 
 from __future__ import annotations
 
+import base64
 import html
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["table_html", "summary_page", "candidates_page"]
+__all__ = ["table_html", "image_html", "summary_page", "candidates_page"]
 
 _SORT_SCRIPT = """<script>
 document.querySelectorAll('table.sortable th').forEach(function (th, col) {
@@ -50,17 +52,34 @@ def _cell(value) -> tuple[str, str]:
     return text, text
 
 
-def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "") -> str:
-    """One HTML table of ``frame`` (numbers to 4 significant digits, sortable by clicking a header)."""
+def image_html(path, alt: str) -> str:
+    """A figure embedded in the page (base64 PNG, so the page stands alone), or a note where it does not exist."""
+    if path is None or not Path(path).is_file():
+        return f"<p><i>{html.escape(alt)}: no figure</i></p>"
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}" style="max-width:100%">' \
+           f"<figcaption>{html.escape(alt)}</figcaption></figure>"
+
+
+def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "", links: dict | None = None) -> str:
+    """One HTML table of ``frame`` (numbers to 4 significant digits, sortable by clicking a header).
+
+    ``links``: ``{column: href template}`` (``{}`` is the cell's text, URL-quoted): that column's
+    cells link there.
+    """
+    links = links or {}
     cls = ' class="sortable"' if sortable else ""
     ident = f' id="{html.escape(table_id)}"' if table_id else ""
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
     rows = []
     for rec in frame.itertuples(index=False):
         cells = []
-        for v in rec:
+        for column, v in zip(frame.columns, rec):
             key, text = _cell(v)
-            cells.append(f'<td data-v="{html.escape(key)}">{html.escape(text)}</td>')
+            shown = html.escape(text)
+            if column in links and text:
+                shown = f'<a href="{html.escape(links[column].format(quote(text)))}">{shown}</a>'
+            cells.append(f'<td data-v="{html.escape(key)}">{shown}</td>')
         rows.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table{cls}{ident}><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
@@ -70,8 +89,22 @@ def _page(title: str, body: str) -> str:
             f"<body><h1>{html.escape(title)}</h1>{body}{_SORT_SCRIPT}</body></html>")
 
 
-def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_mass: pd.DataFrame, path) -> Path:
-    """The survey summary: counts by status, the headline binary fraction and the fraction tables."""
+def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_mass: pd.DataFrame, path,
+                 figures: dict | None = None, candidates_href: str | None = None) -> Path:
+    """The survey summary: counts by status, the headline binary fraction, the fraction tables and the figures.
+
+    Parameters
+    ----------
+    summary, fraction_period, fraction_mass : pandas.DataFrame
+        The population tables.
+    path : path
+        Output HTML.
+    figures : dict, optional
+        ``{caption: PNG path}``: the population figures and the survey's detection limits,
+        embedded in order (a missing file is named as missing).
+    candidates_href : str, optional
+        Relative link to the candidate table page.
+    """
     items = summary.set_index("item") if len(summary) else pd.DataFrame(columns=["value", "text"])
     counts = summary[summary["item"].str.startswith("status_") | (summary["item"] == "targets")] if len(summary) else summary
     counts = counts.assign(status=counts["item"].str.replace("status_", "", regex=False),
@@ -103,6 +136,11 @@ def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_
         "<h3>against companion mass</h3>", table_html(fraction_mass.reindex(columns=cols), table_id="fraction_mass"),
         "<h2>Numbers</h2>", table_html(summary, sortable=False, table_id="summary"),
     ]
+    if candidates_href:
+        body.insert(2, f'<p><a id="candidates_link" href="{html.escape(candidates_href)}">The candidate table</a> '
+                       "(one page per candidate from there).</p>")
+    if figures:
+        body += ["<h2>Figures</h2>", *(image_html(p, caption) for caption, p in figures.items())]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(_page("phasemod survey summary", "".join(body)))
@@ -115,12 +153,15 @@ CANDIDATE_PAGE_COLUMNS = ("target", "status", "pulsators", "porb", "porb_err_min
                           "m2_min", "m2", "q", "q_measured", "completeness_own", "converged", "draws_from")
 
 
-def candidates_page(systems: pd.DataFrame, path) -> Path:
-    """Every candidate in one sortable table (click a column header to sort)."""
+def candidates_page(systems: pd.DataFrame, path, page_href: str | None = None) -> Path:
+    """Every candidate in one sortable table (click a column header to sort).
+
+    ``page_href``: template of the link from a target to its own page (e.g. ``"candidates/{}.html"``).
+    """
     frame = systems.reindex(columns=list(CANDIDATE_PAGE_COLUMNS))
     body = (f"<p>{len(frame)} candidates; click a header to sort. Orbits: posterior medians and 68 per cent "
             "points; m2 and q over isotropic inclinations (q measured for PB2).</p>"
-            + table_html(frame, table_id="candidates"))
+            + table_html(frame, table_id="candidates", links={"target": page_href} if page_href else None))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(_page("phasemod candidates", body))
