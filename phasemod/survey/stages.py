@@ -30,28 +30,51 @@ from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.survey import plots
 from phasemod.survey.batch import Unsuitable, log, run_stage
 from phasemod.survey.catalogue import TargetRows
+from phasemod.survey.memory import KEPLER_HARE_POINTS, MemoryGuard, TooLarge, points_that_fit, simulated_points
 from phasemod.survey.sources import RV_COLUMNS, load_target
 from phasemod.survey.targets import check_target_id
 from phasemod.timedelays.hound import NoModes, find_modes, target_time_delays
 from phasemod.timedelays.joint import is_kepler_and_tess, tess_delays_against_kepler
 
 
-class TooLarge(ValueError):
-    """A target with more points than ``ingest.max_points``: a ``failed`` row, before its stage can run out of memory."""
+def _rows(table) -> int:
+    """Light-curve rows a stage holds (0 for no table)."""
+    return 0 if table is None else len(table)
 
 
-def _check_size(lc: pd.DataFrame, config: dict) -> pd.DataFrame:
-    """``lc`` itself, or :class:`TooLarge` if it has more than ``ingest.max_points`` points.
+def _load_within_memory(row: dict, config: dict, guard: MemoryGuard, held_rows: int, largest: int):
+    """:func:`load_target` of one row, refused (:class:`TooLarge`) before it outgrows the job's memory.
 
-    Every stage that holds a light curve checks it, so a target too large for
-    the memory of a batch job (a table from a survey run with a larger cap,
-    a simulated star) ends as a ``failed`` row that says so, and the batch
-    goes on, instead of the whole batch job being killed.
+    Every stage that holds a light curve checks it (:class:`MemoryGuard`), so
+    a target too large for the memory of a batch job ends as a ``failed``
+    row that says so, and the batch goes on, instead of the whole batch job
+    being killed.  At ingest the light curve is not read yet: a simulated
+    star is counted from its sectors and cadence before it is simulated, a
+    file's reader gets the most points that still fit as its cap, and once
+    read, it and the largest star read before must fit every later stage
+    with all the batch's rows read so far.
     """
+    expected = simulated_points(row)
+    if expected > KEPLER_HARE_POINTS:  # a TESS hare: counted before it is simulated
+        guard.check(expected, held_rows=held_rows + expected, stage="survey", expected=True)
     cap = int(config["ingest"]["max_points"])
-    if len(lc) > cap:
-        raise TooLarge(f"{len(lc)} points, more than ingest.max_points = {cap} (raise it only with the job's memory)")
-    return lc
+    fit = cap if guard.job_mb is None else min(cap, points_that_fit(guard.job_mb, held_rows))
+    capped = config if fit >= cap else {**config, "ingest": {**config["ingest"], "max_points": max(fit, 1)}}
+    try:
+        lc, rv = load_target(row, capped)
+    except Exception as exc:
+        if fit < cap and "ingest.max_points" in str(exc):
+            raise TooLarge(f"more than the {fit} points that fit in job_memory_mb = {guard.job_mb:.0f} with "
+                           f"{held_rows} light-curve rows of the batch read ({exc})") from None
+        raise
+    guard.check(len(lc), held_rows=held_rows + len(lc), stage="survey")
+    if largest > len(lc):  # the batch's largest star must still fit its later stages with these rows held
+        try:
+            guard.check(largest, held_rows=held_rows + len(lc), stage="survey")
+        except TooLarge as exc:
+            raise TooLarge(f"{len(lc)} points: with its rows held, the batch's largest star read before would "
+                           f"not fit ({exc})") from None
+    return lc, rv
 
 
 def _index_of(status: pd.DataFrame) -> dict:
@@ -121,14 +144,15 @@ def ingest_batch(targets: pd.DataFrame, config: dict):
     config = settings(config)
     rows = {str(r["target"]): r for r in targets.to_dict("records")}
     rvs, read = {}, {}
+    guard, held = MemoryGuard("ingest", config), {"rows": 0, "largest": 0}
 
     def one(target):
         check_target_id(target)  # ids name files downstream; a caller may not have used read_targets
-        lc, rv = load_target(rows[target], config)
-        _check_size(lc, config)
+        lc, rv = _load_within_memory(rows[target], config, guard, held["rows"], held["largest"])
         validate_lightcurve(lc, target)
         rvs[target] = rv
         read[target] = lc
+        held.update(rows=held["rows"] + len(lc), largest=max(held["largest"], len(lc)))
         return lc
 
     results, status = run_stage(rows, "ingest", one)
@@ -145,10 +169,10 @@ def filter_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):
     """High-passed light curves (paper Sect 2.2.1) of every target that got this far."""
     config = settings(config)
     opts = config["filter"]
-    lc_rows = TargetRows(lightcurves)
+    lc_rows, guard = TargetRows(lightcurves), MemoryGuard("filter", config, _rows(lightcurves))
 
     def one(target):
-        lc = _check_size(lc_rows(target), config)
+        lc = guard(lc_rows(target))
         flux = highpass_lightcurve(
             lc["time"].to_numpy(), lc["flux"].to_numpy(), opts["cutoff"], opts["width"], opts["n_protect"]
         )
@@ -161,10 +185,10 @@ def filter_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):
 def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):
     """Pulsation modes of every target; ``unsuitable`` if none passes the S/N limit."""
     config = settings(config)
-    lc_rows = TargetRows(lightcurves)
+    lc_rows, guard = TargetRows(lightcurves), MemoryGuard("frequencies", config, _rows(lightcurves))
 
     def one(target):
-        lc = _check_size(lc_rows(target), config)
+        lc = guard(lc_rows(target))
         if is_kepler_and_tess(lc):  # Kepler + TESS: the modes come from Kepler (phasemod.timedelays.joint)
             lc = lc[lc["sector"] < 0]
         try:
@@ -206,9 +230,10 @@ def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.
     opts = config["timedelays"]
     infos = {}
     lc_rows, mode_rows = TargetRows(lightcurves), TargetRows(modes)
+    guard = MemoryGuard("timedelays", config, _rows(lightcurves))
 
     def one(target):
-        lc = _check_size(lc_rows(target), config)
+        lc = guard(lc_rows(target))
         if is_kepler_and_tess(lc):
             delays, info = _kepler_and_tess_delays(lc, mode_rows(target), opts)
         else:
@@ -284,6 +309,7 @@ def detect_batch(
     delay_rows = TargetRows(delays)
     lc_rows = TargetRows(lightcurves if lightcurves is not None else pd.DataFrame())
     mode_rows = TargetRows(modes if modes is not None else pd.DataFrame())
+    guard = MemoryGuard("detect", config, _rows(lightcurves))
 
     def one(target):
         nonlocal lc_targets_left
@@ -306,7 +332,7 @@ def detect_batch(
         if (inj["per_target"] and lc_targets_left > 0 and lightcurves is not None and len(finite)
                 and row["status"] == "not_detected"):
             lc_targets_left -= 1
-            lc, m = _check_size(lc_rows(target), config), mode_rows(target)
+            lc, m = guard(lc_rows(target)), mode_rows(target)
             factors = inj["asini_factors"]
             asini_range = (factors[0] * float(np.min(finite)), factors[1] * float(np.min(finite)))
             found = injection.whole_hound_recovery(
@@ -430,9 +456,10 @@ def vetting_batch(detections: pd.DataFrame, delays: pd.DataFrame, modes: pd.Data
     delay_rows, mode_rows, lc_rows = TargetRows(delays), TargetRows(modes), TargetRows(lightcurves)
     det_rows = TargetRows(detections)
     notes = {}
+    guard = MemoryGuard("vetting", config, _rows(lightcurves))
 
     def draw(target, path):
-        lc = _check_size(lc_rows(target), config)
+        lc = guard(lc_rows(target))
         plots.vetting_figure(
             mode_rows(target).drop(columns="target").reset_index(drop=True),
             lc["time"].to_numpy(), lc["flux"].to_numpy(),
