@@ -27,15 +27,35 @@ def config_hash(config: dict) -> str:
 
 
 def git_commit(path: str | Path | None = None) -> str:
-    """The git commit of the phasemod checkout ('unknown' outside a repository)."""
-    where = Path(path) if path else Path(phasemod.__file__).resolve().parent
+    """The git commit of the phasemod checkout ('unknown' outside its own repository).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        The checkout's root; by default the folder above the ``phasemod``
+        package.
+
+    Returns
+    -------
+    str
+        ``HEAD`` of the repository whose top level is that folder.  A
+        package installed or unpacked *inside another* repository (a
+        site-packages folder in a user's project, a release tarball in a
+        monorepo) is no checkout of phasemod: git would answer with the
+        enclosing repository's ``HEAD``, so that is ``'unknown'`` too.
+    """
+    root = Path(path) if path else Path(phasemod.__file__).resolve().parent.parent
     try:
         out = subprocess.run(
-            ["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
+            ["git", "-C", str(root), "rev-parse", "--show-toplevel", "HEAD"], capture_output=True, text=True,
+            timeout=5, check=True,
         )
-    except (OSError, subprocess.SubprocessError):
+        top, commit = out.stdout.split()
+        if Path(top).resolve() != root.resolve():
+            return "unknown"
+    except (OSError, subprocess.SubprocessError, ValueError):
         return "unknown"
-    return out.stdout.strip() or "unknown"
+    return commit or "unknown"
 
 
 def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
