@@ -57,16 +57,16 @@ LC_ROW_BYTES = 72
 #: Safety factor on each stage's measured working memory (other allocators, fragmentation, other data).
 MARGIN = 1.5
 #: Working memory of each stage for one target: (fixed [MB], per point [bytes]), above what the job
-#: holds already. Measured on one simulated Kepler short-cadence star (1-min, 0.13 / 0.52 / 2.0 million
+#: holds already. Measured on one simulated Kepler short-cadence star (1-min, 0.13 / 0.52 / 2.04 million
 #: points, peak RSS minus RSS before the stage; docs/robustness.md): ingest of a text file 55 / 124 /
-#: 247 MB, filter 68 / 127 / - MB, frequencies 166 / 277 / - MB, time delays 35 / 56 / - MB. ``detect``
-#: runs the whole hound on injected copies of a light curve (frequencies and time delays), ``vetting``
-#: draws one.
+#: 247 MB, filter 68 / 127 / 298 MB, frequencies 166 / 277 / 415 MB, time delays 35 / 56 / 262 MB.
+#: ``detect`` runs the whole hound on injected copies of a light curve (frequencies and time delays),
+#: ``vetting`` draws one (both estimated, not measured at these sizes).
 STAGE_COST = {
     "ingest": (50.0, 250.0),
     "filter": (50.0, 250.0),
     "frequencies": (130.0, 300.0),
-    "timedelays": (30.0, 60.0),
+    "timedelays": (30.0, 150.0),
     "detect": (130.0, 300.0),
     "vetting": (100.0, 250.0),
 }
