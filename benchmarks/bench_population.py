@@ -58,6 +58,7 @@ def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
     print("|---|---|---|---|---|---|---|")
     for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
         f = out[name][0]
+        f = f[f["kind"] == "corrected"]  # the row P > span (long-period candidates) has no truth here
         z, truth = z_of(f, s)
         for r, zz, tt in zip(f.to_dict("records"), z, truth):
             b = f"{r['porb_lo']:g}-{r['porb_hi']:g} d" if axis == "porb" else f"{r['m2_lo']:g}-{r['m2_hi']:g} Msun"
@@ -133,6 +134,8 @@ def pipeline_score(folder):
     for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
         f = pd.read_parquet(res / f"{name}.parquet")
         for r in f.to_dict("records"):
+            if r.get("kind") == "lower_limit":  # companions of any m2 beyond the span: a lower limit
+                r = {**r, "m2_lo": mlo, "m2_hi": mhi}
             share_p = max(0.0, np.log(min(r["porb_hi"], phi) / max(r["porb_lo"], plo))) / np.log(phi / plo)
             share_m = max(0.0, np.log(min(r["m2_hi"], mhi) / max(r["m2_lo"], mlo))) / np.log(mhi / mlo)
             expected = frac * share_p * share_m
@@ -141,6 +144,7 @@ def pipeline_score(folder):
             realised = inside.sum() / len(truth)
             err = r["fraction_err_minus"] if r["fraction"] > expected else r["fraction_err_plus"]
             b = f"{r['porb_lo']:g}-{r['porb_hi']:g} d" if axis == "porb" else f"{r['m2_lo']:g}-{r['m2_hi']:g} Msun"
+            b += " (lower limit)" if r.get("kind") == "lower_limit" else ""
             print(f"| {axis} | {b} | {r['n_detected']} | {r['completeness_mean']:.3f} | {r['fraction']:.3f} "
                   f"-{r['fraction_err_minus']:.3f} +{r['fraction_err_plus']:.3f} | {expected:.3f} | {realised:.3f} | "
                   f"{(r['fraction'] - expected) / err:+.2f} |")

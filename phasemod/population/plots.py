@@ -223,8 +223,17 @@ def plot_mass_ratio(histograms: pd.DataFrame, path):
     return _histogram_figure(path, draw, "mass ratio q = m2 / m1", "mass ratios")
 
 
-def population_figures(tables: dict, folder) -> dict:
+def population_figures(tables: dict, folder, prefix: str = "") -> dict:
     """Every population figure of :func:`phasemod.population.statistics.population_tables` into ``folder``.
+
+    Parameters
+    ----------
+    tables : dict
+        The tables (each a DataFrame or a (DataFrame, columns) pair).
+    folder : path
+        Output folder.
+    prefix : str
+        Prepended to every file name (``{prefix}{name}.png``).
 
     Returns
     -------
@@ -234,10 +243,11 @@ def population_figures(tables: dict, folder) -> dict:
     """
     folder = Path(folder)
     t = {k: v[0] if isinstance(v, tuple) else v for k, v in tables.items()}
+    c = t["survey_completeness"]
     return {
-        "fraction_period": plot_fraction(t["fraction_period"], "porb", folder / "fraction_period.png", t["survey_completeness"]),
-        "fraction_mass": plot_fraction(t["fraction_mass"], "m2", folder / "fraction_mass.png", t["survey_completeness"]),
-        "ep_diagram": plot_ep(t["systems"], t["survey_completeness"], t["summary"], folder / "ep_diagram.png"),
-        "mass_function": plot_mass_function(t["histograms"], folder / "mass_function.png"),
-        "mass_ratio": plot_mass_ratio(t["histograms"], folder / "mass_ratio.png"),
+        "fraction_period": plot_fraction(t["fraction_period"], "porb", folder / f"{prefix}fraction_period.png", c),
+        "fraction_mass": plot_fraction(t["fraction_mass"], "m2", folder / f"{prefix}fraction_mass.png", c),
+        "ep_diagram": plot_ep(t["systems"], c, t["summary"], folder / f"{prefix}ep_diagram.png"),
+        "mass_function": plot_mass_function(t["histograms"], folder / f"{prefix}mass_function.png"),
+        "mass_ratio": plot_mass_ratio(t["histograms"], folder / f"{prefix}mass_ratio.png"),
     }

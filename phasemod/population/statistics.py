@@ -264,18 +264,21 @@ def ep_completeness(smp: Sample, cfg: PopulationConfig, periods, eccentricities=
     -------
     numpy.ndarray, shape (n_targets, len(periods), len(eccentricities))
     """
-    cells = [(np.array([p]), _m2_nodes(*cfg.m2_range, cfg)) for p in periods]
-    n_cosi = max(2, cfg.n_cosi // 2)
-    out = np.zeros((len(smp.targets), len(periods), len(eccentricities)))
+    # a figure's quadrature: half the m2 and a third of the cos i nodes of the bins'
+    m_nodes = cell_nodes(*cfg.m2_range, max(2, cfg.n_sub // 2), log=cfg.m2_prior == "log_uniform")
+    cells = [(np.array([p]), m_nodes) for p in periods]
+    n_cosi = max(4, cfg.n_cosi // 3)
+    ecc = np.asarray(eccentricities, float)
+    out = np.zeros((len(smp.targets), len(periods), ecc.size))
     points = {}
     for i, t in enumerate(smp.targets):
         m1 = float(smp.m1[i])
         if m1 not in points:
-            points[m1] = cell_points(m1, cells, n_cosi)
-        porb, asini, sizes = points[m1]
-        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-        for j, e in enumerate(eccentricities):
-            out[i, :, j] = np.add.reduceat(smp.functions[t](porb, asini, np.full(porb.size, e)), starts) / sizes
+            porb, asini, sizes = cell_points(m1, cells, n_cosi)
+            points[m1] = (np.tile(porb, ecc.size), np.tile(asini, ecc.size), np.repeat(ecc, porb.size), sizes[0])
+        porb, asini, e, size = points[m1]  # every period cell has the same number of nodes
+        values = smp.functions[t](porb, asini, e).reshape(ecc.size, len(periods), size)
+        out[i] = values.mean(axis=2).T
     return out
 
 

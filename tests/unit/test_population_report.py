@@ -10,6 +10,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from phasemod.population.__main__ import main as population_main
 from phasemod.population.outputs import FIGURE_NAMES, run_population
 from phasemod.population.synthetic import synthetic_survey
 from phasemod.tables import write_table
@@ -153,3 +154,19 @@ def test_each_candidate_page_shows_its_figures_and_its_catalogue_row(report):
         population = {r[0]: r[1] for r in page.tables["population"]["rows"][1:]}
         assert population["target"] == row["target"] and np.isfinite(float(population["m2"]))
         assert [Path(unquote(h)).name for h in page.links] == ["candidates.html"]
+
+
+def test_the_command_line_redraws_the_figures_of_a_results_folder(tmp_path, capsys):
+    s = synthetic_survey(30, 0.6, seed=9)
+    for name, frame in (("targets", s.targets), ("candidates", s.candidates), ("completeness", s.completeness),
+                        ("detection_limits", s.limits)):
+        write_table(frame, tmp_path / "results" / "catalogue" / f"{name}.parquet")
+    config = tmp_path / "survey.yaml"
+    config.write_text("population:\n  n_draws: 20\n  n_sub: 3\n  n_cosi: 8\n")
+    tables = population_main([str(tmp_path / "results"), "--figures", str(tmp_path / "docs"), "--prefix", "population_",
+                              "--configfile", str(config), "--tables", str(tmp_path / "tables")])
+    for name in FIGURE_NAMES:
+        assert (tmp_path / "docs" / f"population_{name}.png").read_bytes()[:8] == PNG
+    counted = int(tables["summary"][0].set_index("item").loc["candidates_counted", "value"])
+    assert counted == len(s.candidates) and f"{counted} candidates counted" in capsys.readouterr().out
+    assert (tmp_path / "tables" / "fraction_period.parquet").is_file()
