@@ -77,6 +77,31 @@ def astropy_header(table: pa.Table, columns: dict, provenance: dict) -> dict:
     return out
 
 
+def current_umask() -> int:
+    """The process's file-mode creation mask (read, not changed, where the system says it: Linux 4.7+)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and restore (briefly process-wide)
+    os.umask(mask)
+    return mask
+
+
+def as_if_created(path) -> None:
+    """Give a file made by :func:`tempfile.mkstemp` the permissions of an ordinarily created one.
+
+    ``mkstemp`` makes its files readable by their owner only (0600), and the
+    rename that puts them in place keeps that: on shared storage nobody else
+    of the survey's group could read a catalogue or a batch table.  This sets
+    ``0666 & ~umask`` (0644 with the usual umask 022, 0664 with 002), as
+    ``open()`` would have.
+    """
+    os.chmod(path, 0o666 & ~current_umask())
+
+
 def write_table(df: pd.DataFrame, path, provenance: dict | None = None, columns: dict | None = None) -> Path:
     """Write ``df`` to Parquet atomically (temporary file + rename).
 
@@ -113,6 +138,7 @@ def write_table(df: pd.DataFrame, path, provenance: dict | None = None, columns:
     os.close(fd)
     try:
         pq.write_table(table, tmp)
+        as_if_created(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

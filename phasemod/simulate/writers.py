@@ -38,6 +38,7 @@ from phasemod.io.parquet import write_lightcurve_parquet
 from phasemod.io.quarters import quarter_of
 from phasemod.io.canonical import LightCurveError, validate_lightcurve
 from phasemod.seeding import target_rng
+from phasemod.tables import as_if_created
 
 __all__ = [
     "write_kepler_fits",
@@ -84,6 +85,7 @@ def _atomic(path: Path):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     os.close(fd)
+    as_if_created(tmp)  # readable like any other file of the survey (mkstemp: the owner only)
     return Path(tmp)
 
 
