@@ -58,7 +58,7 @@ from phasemod.detection.search import (
 from phasemod.detection.significance import null_fap, null_snr_for_fap, permutation_fap
 from phasemod.detection.signblind import sign_blind_peak, sign_blind_spectrum
 from phasemod.seeding import target_rng
-from phasemod.timedelays import beat_signature, mode_deviations, null_delays
+from phasemod.timedelays import beat_signature, deviations_of, mode_deviations, null_delays
 
 __all__ = ["STATUSES", "DETECTION_COLUMNS", "classify", "spurious_list"]
 
@@ -154,11 +154,11 @@ def _masked_text(n_spurious: int, n_beats: int) -> str:
     return f"; {n_spurious} peak(s) not common to all modes prewhitened{beats}"
 
 
-def _null_curves(delays: pd.DataFrame, t: np.ndarray, n_draws: int = 16, seed: int = 0):
+def _null_curves(delays: pd.DataFrame, t: np.ndarray, n_draws: int = 16, seed: int = 0, deviations=None):
     """The star's orbit-free noise curves (:func:`phasemod.timedelays.null_delays`) at the mean's times ``t``."""
     if "mode" not in delays or (delays["mode"] != "mean").sum() == 0:
         return None
-    tn, curves = null_delays(delays, n_draws=n_draws, seed=seed)
+    tn, curves = null_delays(delays, n_draws=n_draws, seed=seed, deviations=deviations)
     if curves is None:
         return None
     frame = pd.DataFrame(curves, index=tn).reindex(t)
@@ -201,7 +201,10 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
         row["reason"] = f"only {t.size} usable time-delay segments (need {cfg.min_segments})"
         return row
     seg = float(segment_length) if segment_length is not None else segment_length_of(delays)
-    null = _null_curves(delays, t) if cfg.null_noise else None
+    per_mode = "mode" in delays and bool((delays["mode"] != "mean").any())
+    # the modes' deviations from each other, shared by the null curves and the sign-blind guard
+    deviations = deviations_of(delays) if per_mode and (cfg.null_noise or cfg.null_fap > 0) else None
+    null = _null_curves(delays, t, deviations=deviations) if cfg.null_noise else None
     try:
         search = DelaySearch(t, e, seg, cfg, noise_curves=null)
     except ValueError as exc:
@@ -285,7 +288,7 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
     against, curves = None, None
     if cfg.null_fap > 0 and len(modes) >= 3:
         draws_seed = int(target_rng(seed, target, "detect-null").integers(2**31))
-        curves = _null_curves(delays, t, cfg.null_draws, draws_seed)
+        curves = _null_curves(delays, t, cfg.null_draws, draws_seed, deviations=deviations)
     if curves is not None:
         against = null_fap(search, curves, peak["snr"])
         row.update(fap_null=against["fap"], fap=against["fap"], null_snr_mean=against["snr_mean"],
@@ -371,11 +374,11 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
         f"no significant curvature{masked}"
     )
     if cfg.sign_blind_fap > 0 and len(modes) >= 2:
-        _sign_blind(row, modes, delays, seg, cfg, spurious, mid, span, masked)
+        _sign_blind(row, modes, delays, seg, cfg, spurious, mid, span, masked, deviations)
     return row
 
 
-def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked) -> None:
+def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked, deviations=None) -> None:
     """Two pulsating stars whose delays cancel in the mean: the sign-blind search fills in ``row``.
 
     A binary if the sign-blind peak's FAP is below ``sign_blind_fap``, the
@@ -404,8 +407,8 @@ def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked)
     if len(modes) >= 3 and cfg.null_fap > 0:
         # The modes' own deviations from each other (where the orbit cancels, in either sign):
         # if they carry half the statistic at the peak, it is the modes' own signals, not an orbit.
-        deviations = [c for c in mode_deviations(delays) if c[0].size >= cfg.min_segments]
-        freq, power, _, _ = sign_blind_spectrum(deviations, seg, cfg, spurious)
+        curves = [c for c in mode_deviations(delays, deviations) if c[0].size >= cfg.min_segments]
+        freq, power, _, _ = sign_blind_spectrum(curves, seg, cfg, spurious)
         if freq.size and power[int(np.argmin(np.abs(freq - sb["frequency"])))] >= 0.5 * sb["power"]:
             return
     period = 1.0 / sb["frequency"]

@@ -34,6 +34,7 @@ from phasemod.timedelays.modulation import beat_signature, modulation_at
 from phasemod.timedelays.noise import (
     NOISE_COLUMNS,
     apply_noise_model,
+    deviations_of,
     mode_deviations,
     mode_noise,
     null_delays,
@@ -73,6 +74,7 @@ __all__ = [
     "mode_noise",
     "apply_noise_model",
     "null_delays",
+    "deviations_of",
     "pairwise_white_scales",
     "mode_deviations",
 ]

@@ -49,7 +49,10 @@ from scipy import optimize
 
 from phasemod.timedelays.segments import recompute_mean_delays, weighted_mean_delay
 
-__all__ = ["NOISE_COLUMNS", "mode_noise", "apply_noise_model", "null_delays", "mode_deviations", "pairwise_white_scales"]
+__all__ = [
+    "NOISE_COLUMNS", "mode_noise", "apply_noise_model", "deviations_of", "null_delays", "mode_deviations",
+    "pairwise_white_scales",
+]
 
 #: Columns of :func:`mode_noise` {column: (unit, description)}.
 NOISE_COLUMNS = {
@@ -325,7 +328,30 @@ def apply_noise_model(delays: pd.DataFrame, noise: pd.DataFrame | None = None) -
     return out
 
 
-def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0):
+def deviations_of(delays: pd.DataFrame) -> dict:
+    """Each mode's deviation from the signal common to the other modes, computed once.
+
+    ``d_j`` of :func:`mode_noise` with the table's own errors (the effective
+    ones after :func:`apply_noise_model`); :func:`null_delays` and
+    :func:`mode_deviations` take it as ``deviations`` so that a caller
+    needing both does the work once.
+
+    Returns
+    -------
+    dict
+        ``names``, ``time`` [d], ``errors`` [s] and ``usable`` (segments x
+        modes), ``rows`` (per-mode fit records, with ``shared_var`` [s^2]) and
+        ``deviations`` [s] (segments x modes, NaN where not measured); an
+        empty dict with fewer than two modes or six segments.
+    """
+    names, t, x, y_all, e_all, ok_all = _matrices(delays)
+    if len(names) < 2 or t.size < 6:
+        return {}
+    rows, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
+    return {"names": names, "time": t, "errors": e_all, "usable": ok_all, "rows": rows, "deviations": dev}
+
+
+def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0, deviations: dict | None = None):
     """Orbit-free stand-ins for the weighted-mean delays: the star's own noise, red parts included.
 
     Each mode's deviation from the signal common to the other modes
@@ -346,6 +372,8 @@ def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0):
         Sign patterns (curves) returned.
     seed : int
         Seed of the signs (the curves are a deterministic function of the table).
+    deviations : dict, optional
+        :func:`deviations_of` of ``delays``, if already computed.
 
     Returns
     -------
@@ -354,24 +382,24 @@ def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0):
     curves : numpy.ndarray
         Shape (len(time), n_draws) [s]; None when fewer than two modes.
     """
-    names, t, x, y_all, e_all, ok_all = _matrices(delays)
-    if len(names) < 2 or t.size < 6:
-        return t, None
-    rows, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
+    dev = deviations_of(delays) if deviations is None else deviations
+    if not dev:
+        return _matrices(delays)[1], None
+    names, e_all, ok_all, rows = dev["names"], dev["errors"], dev["usable"], dev["rows"]
     # d_j also carries the other modes' noise through the fitted shapes (shared_var per point):
     # shrink each deviation so that its white part is the mode's own, as in the mean.
     shared = np.array([r.get("shared_var", 0.0) for r in rows])
     own = np.nanmean(np.where(ok_all, e_all, np.nan) ** 2, axis=0)
-    dev = dev * np.sqrt(own / (own + shared))[None, :]
-    w = np.where(ok_all & np.isfinite(dev), 1.0 / np.where(ok_all, e_all, 1.0) ** 2, 0.0)
+    d = dev["deviations"] * np.sqrt(own / (own + shared))[None, :]
+    w = np.where(ok_all & np.isfinite(d), 1.0 / np.where(ok_all, e_all, 1.0) ** 2, 0.0)
     wsum = w.sum(axis=1, keepdims=True)
     w = np.divide(w, wsum, out=np.zeros_like(w), where=wsum > 0)
     signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(names), n_draws))
-    curves = np.nan_to_num(w * dev) @ signs
-    return t, curves
+    curves = np.nan_to_num(w * d) @ signs
+    return dev["time"], curves
 
 
-def mode_deviations(delays: pd.DataFrame) -> list:
+def mode_deviations(delays: pd.DataFrame, deviations: dict | None = None) -> list:
     """Each mode's deviation from the signal common to the other modes, as per-mode curves.
 
     ``d_j`` of :func:`mode_noise` (an orbit cancels in it, in phase or in
@@ -382,18 +410,20 @@ def mode_deviations(delays: pd.DataFrame) -> list:
     ----------
     delays : pandas.DataFrame
         Time-delay table (effective errors in ``tau_err``).
+    deviations : dict, optional
+        :func:`deviations_of` of ``delays``, if already computed.
 
     Returns
     -------
     list of (time, deviation, tau_err)
         One tuple of arrays ([d], [s], [s]) per mode, where measured; empty with fewer than two modes.
     """
-    names, t, x, y_all, e_all, ok_all = _matrices(delays)
-    if len(names) < 2 or t.size < 6:
+    dev = deviations_of(delays) if deviations is None else deviations
+    if not dev:
         return []
-    _, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
+    t, d, e_all, ok_all = dev["time"], dev["deviations"], dev["errors"], dev["usable"]
     curves = []
-    for j in range(len(names)):
-        good = ok_all[:, j] & np.isfinite(dev[:, j])
-        curves.append((t[good], dev[good, j], e_all[good, j]))
+    for j in range(len(dev["names"])):
+        good = ok_all[:, j] & np.isfinite(d[:, j])
+        curves.append((t[good], d[good, j], e_all[good, j]))
     return curves
