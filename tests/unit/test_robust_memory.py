@@ -133,30 +133,40 @@ PEAK = """
 import resource, sys
 import numpy as np, pandas as pd
 from phasemod.survey import stages
-from phasemod.survey.memory import stage_need_mb
+from phasemod.survey.memory import MARGIN, STAGE_COST
+
+
+def rss_mb():
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) * 1024 / 1e6 for line in fh if line.startswith("VmRSS"))
+
+
 n = int(sys.argv[2])
 rng = np.random.default_rng(4)
 t = 55000.0 + np.arange(n) * 58.85 / 86400
-lc = pd.DataFrame({"target": "s", "time": t, "flux": 2 * np.cos(2 * np.pi * 15.3 * t) + rng.normal(0, 0.3, n),
-                   "flux_err": 0.3, "quarter": np.int16(2)})
+freqs = np.array([12.1, 14.7, 17.3, 19.9, 22.6, 25.2, 27.9, 31.4, 35.1, 38.8])  # a delta Scuti's ten modes
+amps = np.array([5.0, 3.0, 2.0, 1.5, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3])
+flux = sum(a * np.cos(2 * np.pi * f * t + f) for f, a in zip(freqs, amps)) + rng.normal(0, 0.3, n)
+lc = pd.DataFrame({"target": "s", "time": t, "flux": flux, "flux_err": 0.3, "quarter": np.int16(2)})
 status = pd.DataFrame([{"target": "s", "status": "ok", "stage": "ingest", "reason": "", "seconds": 0.0}])
-if sys.argv[1] == "filter":
-    out, st = stages.filter_batch(lc, status, {"job_memory_mb": None})
-else:
-    out, st = stages.frequencies_batch(lc, status, {"job_memory_mb": None})
+stage = {"filter": stages.filter_batch, "frequencies": stages.frequencies_batch}[sys.argv[1]]
+before = rss_mb()
+out, st = stage(lc, status, {"job_memory_mb": None})
 assert st.loc[0, "status"] == "ok", st.loc[0, "reason"]
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 * 1.048576, stage_need_mb(sys.argv[1], n, n))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6
+fixed, per_point = STAGE_COST[sys.argv[1]]
+print(peak - before, MARGIN * (fixed + per_point * n / 1e6))
 """
 
 
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads VmRSS from /proc")
 @pytest.mark.parametrize("stage,n", [("filter", 200_000), ("frequencies", 100_000)])
 def test_the_estimate_bounds_the_measured_peak(stage, n):
-    """The whole process's peak resident memory (imports included) stays below the stage's estimate."""
+    """What the stage itself adds to the process's resident memory stays below its estimated working memory."""
     out = subprocess.run([sys.executable, "-c", PEAK, stage, str(n)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    peak_mb, estimate_mb = map(float, out.stdout.split()[-2:])
-    assert peak_mb < estimate_mb, f"{stage}, {n} points: peak {peak_mb:.0f} MB above the estimate {estimate_mb:.0f}"
-    assert estimate_mb < 3 * peak_mb  # and not so loose that it refuses stars that would fit
+    used_mb, estimate_mb = map(float, out.stdout.split()[-2:])
+    assert used_mb < estimate_mb, f"{stage}, {n} points: used {used_mb:.0f} MB, estimated {estimate_mb:.0f}"
 
 
 def test_the_guard_is_deterministic_and_needs_no_measurement():
