@@ -358,6 +358,8 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
     Each target is one timed :func:`~phasemod.survey.batch.run_stage` step, so a
     figure that cannot be drawn is a ``failed`` row of the returned status
     table (stage ``figures``) and never costs the batch its catalogue rows.
+    Each figure is written under a temporary name and renamed, so a failure
+    or a kill never leaves a half-written figure under its final name.
 
     Returns
     -------
@@ -370,12 +372,17 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
     lim_rows, cell_rows = TargetRows(limits), TargetRows(cells)
 
     def one(target):
-        name = check_target_id(target)  # never a path from an unchecked id
+        check_target_id(target)  # never a path from an unchecked id
         lim = lim_rows(target)
-        plots.plot_detection_limit(lim, outdir / f"{name}_limits.png", target=target)
         c = cell_rows(target) if len(cells) else cells
+        drawn = [("limits figure", "_limits.png", lambda path: plots.plot_detection_limit(lim, path, target=target))]
         if len(c):
-            plots.plot_completeness(c, outdir / f"{name}_completeness.png", target=target, limits=lim)
+            drawn.append(("completeness figure", "_completeness.png",
+                          lambda path: plots.plot_completeness(c, path, target=target, limits=lim)))
+        for what, suffix, draw in drawn:  # each atomically: a failure leaves no file under the final name
+            note = _written(what, target, outdir, suffix, draw)
+            if note:
+                raise RuntimeError(note)
 
     _, status = run_stage(sorted(set(limits["target"])) if len(limits) else [], "figures", one)
     return status

@@ -68,3 +68,33 @@ def test_catalogues_are_written_all_or_nothing(tmp_path):
                                    figure=tmp_path / "blocked" / "s.png")
     assert {p: p.read_bytes() for p in paths.values()} == before
     assert sorted(os.listdir(tmp_path / "catalogue")) == sorted(p.name for p in paths.values())  # no temporaries
+
+
+def test_a_detection_limit_figure_that_cannot_be_written_costs_that_figure_only(tmp_path):
+    """A folder under one target's figure name (a full or read-only disk): that target's figure step fails
+    with the reason, the other target's figure is written, and no temporary or half-written file is left."""
+    porb = [10.0, 100.0, 1000.0]
+    limits = pd.DataFrame({"target": ["a"] * 3 + ["b"] * 3, "porb": porb * 2, "asini_limit": [1.0, 5.0, 40.0] * 2,
+                           "m2_limit": [0.01, 0.02, 0.1] * 2})
+    out = tmp_path / "figures" / "0000"
+    (out / "a_limits.png").mkdir(parents=True)
+    status = stages.figures_batch(limits, pd.DataFrame(), out).set_index("target")
+    assert status.loc["a", "status"] == "failed" and "limits figure not written" in status.loc["a", "reason"]
+    assert status.loc["b", "status"] == "ok", status.loc["b", "reason"]
+    assert sorted(p.name for p in out.iterdir()) == ["a_limits.png", "b_limits.png"]
+    assert (out / "a_limits.png").is_dir() and (out / "b_limits.png").stat().st_size > 0
+
+
+def test_a_figure_that_fails_half_way_leaves_no_file_under_its_name(tmp_path, monkeypatch):
+    """The accident of a kill or a full disk during savefig: part of a PNG written, then an error."""
+    def half_a_png(lim, path, target=None):
+        with open(path, "wb") as fh:
+            fh.write(b"\x89PNG\r\n\x1a\n")  # the signature and nothing else
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(stages.plots, "plot_detection_limit", half_a_png)
+    limits = pd.DataFrame({"target": ["a"], "porb": [10.0], "asini_limit": [1.0], "m2_limit": [0.01]})
+    out = tmp_path / "figures"
+    status = stages.figures_batch(limits, pd.DataFrame(), out)
+    assert status.loc[0, "status"] == "failed" and "No space left on device" in status.loc[0, "reason"]
+    assert list(out.iterdir()) == []  # neither a_limits.png nor a temporary
