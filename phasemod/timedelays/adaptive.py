@@ -17,12 +17,35 @@ import pandas as pd
 
 from phasemod.config import defaults
 from phasemod.constants import KEPLER_LC_CADENCE
+from phasemod.photometry.cadence import snap_cadence
 from phasemod.photometry.frequencies import sinusoids
 from phasemod.timedelays.periodicity import dominant_period
 from phasemod.timedelays.segments import measure_time_delays
 
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 TIMEDELAYS = defaults("timedelays")
+
+#: Short data (fewer configured segments than ``min_segments``): the segments are halved until there are this
+#: many times ``min_segments`` of them (issue 17 item 3: one 2-min sector, P = 8-12 d binaries, 2.5-d segments
+#: gave 11 delays and no detection, 1.25-d segments 21 and the orbit).
+SHORT_DATA_SEGMENTS = 2
+#: ... and not below the length that holds this many points per fitted parameter (2 per mode and a mean) at the
+#: data's cadence: one 30-min FFI sector, P = 8 d, a1 sin i / c 150 s, 7 modes: 1.25-d segments (60 points)
+#: gave 96.8 s, 2.5-d segments (120 points) 146.7 s; 2-min data is not limited by it.
+SHORT_DATA_POINTS_PER_PARAMETER = 8
+
+
+def short_data_floor(time, n_modes: int) -> float:
+    """Shortest segment [d] of short data: :data:`SHORT_DATA_POINTS_PER_PARAMETER` x (2 n_modes + 1) cadences.
+
+    The cadence is the light curve's median time step, snapped to a known one
+    (:func:`phasemod.photometry.cadence.snap_cadence`; a mixed light curve: its commonest).
+    """
+    time = np.asarray(time, dtype=float)
+    if time.size < 2:
+        return 0.0
+    step = snap_cadence(float(np.median(np.diff(time))))
+    return SHORT_DATA_POINTS_PER_PARAMETER * (2 * int(n_modes) + 1) * step
 
 __all__ = [
     "largest_phase_gap",
@@ -86,6 +109,8 @@ def choose_segment_length(
         return float(default), ""
     lengths = default + np.concatenate([[0.0], np.ravel(np.column_stack([-1, 1]) * np.arange(step, 0.15 * default, step)[:, None])])
     lengths = lengths[lengths >= lower]
+    if not lengths.size:  # every nearby length is shorter than the modes allow (short data): keep the default
+        return float(default), ""
     gaps = np.array([gap(x) for x in lengths])
     ok = np.flatnonzero(gaps <= max_phase_gap)
     best = lengths[ok[0]] if ok.size else lengths[np.argmin(gaps)]
@@ -209,24 +234,33 @@ def adaptive_time_delays(
     info = {"segment_length": float(segment_length), "segment_reason": "", "period_estimate": np.nan,
             "period_snr": np.nan, "modes_left_out": [], "partners_fitted": delays.attrs.get("partners_fitted", [])}
     n_configured = int((delays["mode"] == "mean").sum())
+    short_data = False
     if auto_segment and n_configured < min_segments:
-        # Short data (a few TESS sectors, 27 d each): halve the segments (not below ``floor``) until there
-        # are min_segments of them, keeping the strongest modes they resolve; the search below then starts
-        # from that length.
+        # Short data (one or a few TESS sectors, 27 d each): halve the segments (not below ``floor``), keeping
+        # the strongest modes they resolve, until there are min_segments of them, and on until there are
+        # SHORT_DATA_SEGMENTS x min_segments while the segments keep enough points for their fit at this
+        # cadence (short_data_floor): with only a few more than min_segments the delay periodogram of one
+        # sector seldom reaches its threshold.  The search below then starts from that length.
         length = float(segment_length)
+        shortest = max(floor, short_data_floor(time, freqs.size))
         while length / 2.0 >= floor:
+            if short_data and length / 2.0 < shortest:  # enough segments, and no shorter ones at this cadence
+                break
             length /= 2.0
             subset = resolved_modes(freqs, amps, length) if amplitudes is not None else None
             trial = measure(length, subset)
-            if (trial["mode"] == "mean").sum() >= min_segments:
-                left_out = [] if subset is None else [int(k) for k in np.setdiff1d(np.arange(freqs.size), subset)]
-                delays, segment_length = trial, length
-                info.update(segment_length=length, modes_left_out=left_out,
-                            partners_fitted=trial.attrs.get("partners_fitted", []),
-                            segment_reason=(f"short data: {n_configured} segments of the configured length, fewer "
-                                            f"than {min_segments}; segments shortened to {length:.3g} d"
-                                            + (f", leaving out {len(left_out)} mode(s) they do not resolve"
-                                               if left_out else "")))
+            n_trial = int((trial["mode"] == "mean").sum())
+            if n_trial < min_segments:
+                continue
+            left_out = [] if subset is None else [int(k) for k in np.setdiff1d(np.arange(freqs.size), subset)]
+            delays, segment_length, short_data = trial, length, True
+            info.update(segment_length=length, modes_left_out=left_out,
+                        partners_fitted=trial.attrs.get("partners_fitted", []),
+                        segment_reason=(f"short data: {n_configured} segments of the configured length, fewer "
+                                        f"than {min_segments}; segments shortened to {length:.3g} d"
+                                        + (f", leaving out {len(left_out)} mode(s) they do not resolve"
+                                           if left_out else "")))
+            if n_trial >= SHORT_DATA_SEGMENTS * min_segments:
                 break
     if not auto_segment or (delays["mode"] == "mean").sum() < min_segments:
         return delays, info
@@ -242,7 +276,10 @@ def adaptive_time_delays(
     if short < 0.5 * segment_length:
         short_delays = measure(short, short_subset)
         if (short_delays["mode"] == "mean").sum() >= min_segments:
-            candidate = dominant_period(short_delays, pmin=2.0 * short, pmax=min(2.0 * segment_length, span))
+            # short data (one or two TESS sectors): the short segments search every period they hold two
+            # cycles of, not only those below two segment lengths; the few long segments may not reach S/N
+            top = 0.5 * span if short_data else min(2.0 * segment_length, span)
+            candidate = dominant_period(short_delays, pmin=2.0 * short, pmax=max(top, 2.0 * segment_length))
             if candidate[2] > best[2]:
                 best = candidate
     porb, _, snr = best

@@ -8,6 +8,7 @@ import pytest
 from phasemod import analyse, fitting
 from phasemod.detection import DetectConfig, classify
 from phasemod.simulate.tess import simulate_tess_star
+from phasemod.timedelays.adaptive import SHORT_DATA_POINTS_PER_PARAMETER, short_data_floor
 from phasemod.timedelays.joint import joint_time_delays
 
 
@@ -59,3 +60,27 @@ def test_a_kepler_plus_tess_hare_of_ten_thousand_days():
     width = {k: v["porb_err_minus"] + v["porb_err_plus"] for k, v in (("kepler", alone), ("joint", joint))}
     assert width["joint"] < width["kepler"]
     assert np.isfinite(joint["e"]) and abs(joint["e"] - orbit["e"]) < 0.1
+
+
+def test_short_data_floor_follows_the_cadence():
+    """Short data are cut no finer than 8 points per fitted parameter at their cadence (1 d for 2-min data)."""
+    for cadence_s, n_modes in ((120.0, 8), (1800.0, 8), (600.0, 4)):
+        t = np.arange(0.0, 27.0, cadence_s / 86400.0)
+        want = SHORT_DATA_POINTS_PER_PARAMETER * (2 * n_modes + 1) * cadence_s / 86400.0
+        assert short_data_floor(t, n_modes) == pytest.approx(want, rel=1e-6)
+
+
+@pytest.mark.parametrize("sectors, cadence, porb, asini", [
+    ("14", 120.0, 8.0, 60.0),      # one 2-min sector: before, 2.5-d segments (11 delays) and not_detected
+    ("14", 120.0, 12.0, 150.0),
+    ("14-15", 120.0, 10.0, 100.0),  # two sectors: before, e = 0.38 for a truth of 0.1
+])
+def test_one_or_two_sectors_find_short_orbits(sectors, cadence, porb, asini):
+    lc, _ = _hare(porb, asini, sectors, cadence, target="short")
+    result = analyse(lc, target="short")
+    assert result.status == "binary", result.detection["reason"]
+    assert result.segments["segment_length"] <= 2.5  # from 10 d
+    assert (result.delays["mode"] == "mean").sum() >= 20
+    s = result.fit.summary
+    assert abs(_pull(s, "porb", porb)) < 3.0 and abs(_pull(s, "asini", asini)) < 3.0, (s["porb"], s["asini"])
+    assert abs(s["e"] - 0.1) < 0.15
