@@ -19,8 +19,9 @@ fringes of the window (spacing 1 / 10 yr); instead (issue 17, item 4):
    vernier: each mode wraps at its own 1/nu), and the choice must be clear
    (the next best costs ``min_margin`` times more chi-square);
 4. the result is one delay table (``instrument`` = ``kepler`` or ``tess``) for
-   the orbit fit, which should carry a zero point per instrument (different
-   passbands shift a mode's phase) and the gradient term.
+   the orbit fit, which carries a zero point per instrument (different
+   passbands shift a mode's phase; :mod:`phasemod.fitting.instruments`) and a
+   common gradient term.
 
 Nothing here fits an orbit (that is :mod:`phasemod.fitting`'s, a later stage).
 """
