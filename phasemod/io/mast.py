@@ -1219,13 +1219,18 @@ def _fetch_all(to_fetch, fetch, max_workers: int, result: DownloadResult, note) 
         return
     with ThreadPoolExecutor(max_workers=min(max_workers, len(to_fetch))) as pool:
         for name, (digest, reason) in zip(to_fetch, pool.map(fetch, to_fetch)):
-            if reason is None:
-                result.sha256[name] = digest
-                result.n_downloaded += 1
-            else:
-                result.failed[name] = reason
-                result.n_failed += 1
-                note(f"FAILED {name}: {reason}")
+            _record(result, name, digest, reason, "n_downloaded", note)
+
+
+def _record(result: DownloadResult, name: str, digest, reason, counter: str, note) -> None:
+    """One file's outcome: its SHA-256 and ``counter`` (``n_downloaded``, ``n_cached``) up, or a failure noted."""
+    if reason is None:
+        result.sha256[name] = digest
+        setattr(result, counter, getattr(result, counter) + 1)
+    else:
+        result.failed[name] = reason
+        result.n_failed += 1
+        note(f"FAILED {name}: {reason}")
 
 
 def _read_cached(directory: Path, names, recorded: dict, check, result: DownloadResult, note) -> None:
@@ -1242,13 +1247,7 @@ def _read_cached(directory: Path, names, recorded: dict, check, result: Download
                     check(path)
                 except ValueError as exc:
                     reason = f"damaged in the cache: {exc}"
-        if reason is None:
-            result.sha256[name] = digest
-            result.n_cached += 1
-        else:
-            result.failed[name] = reason
-            result.n_failed += 1
-            note(f"FAILED {name}: {reason}")
+        _record(result, name, digest if reason is None else None, reason, "n_cached", note)
 
 
 def _fetch_index(client: _Client, url: str) -> str:
