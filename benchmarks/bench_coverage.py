@@ -27,7 +27,8 @@ Usage::
     .venv/bin/python benchmarks/bench_coverage.py refit --out DIR --label after --budget 1800
     .venv/bin/python benchmarks/bench_coverage.py table --out DIR [--labels before,after]
 
-``run`` simulates stars 0, 1, 2, ... (skipping those done) until ``--n`` or
+``run`` simulates stars 0, 1, 2, ... (skipping those done; ``--start`` and
+``--step`` split them between processes sharing one ``--out``) until ``--n`` or
 ``--budget`` seconds and fits the detected ones under ``--label``; ``refit``
 fits the stored delays of detected stars under a new label (``--set
 fit.KEY=VALUE`` overrides a fit setting).  ``table`` prints coverage and
@@ -159,7 +160,9 @@ def simulate_one(seed: int, index: int, config: dict, folder: Path) -> dict:
         det = classify(delays, config["detect"], target=target, seed=seed, segment_length=info["segment_length"])
         row.update(status=det["status"], detection_method=det.get("detection_method", ""),
                    snr=float(det.get("snr", np.nan)), segment_length=float(info["segment_length"]),
-                   n_modes=int((delays["mode"].astype(str) != "mean").groupby(delays["mode"]).any().sum()))
+                   n_modes=int((delays["mode"].astype(str) != "mean").groupby(delays["mode"]).any().sum()),
+                   sidelobes_from_orbit=len(info.get("sidelobes_from_orbit", [])),
+                   neighbours_modulated=len(info.get("neighbours_modulated", [])))
         row.update(truth_diagnostics(delays, {**fields, "tp": truth["tp"]}))
         if det["status"] in DETECTED_STATUSES:
             (folder / "delays").mkdir(parents=True, exist_ok=True)
@@ -225,7 +228,7 @@ def cmd_run(args) -> None:
     fits_path = out / f"fits_{args.label}.jsonl"
     fits = _read(fits_path)
     clock = time.time()
-    for index in range(args.n):
+    for index in range(args.start, args.n, args.step):
         if time.time() - clock > args.budget:
             break
         target = target_name(index)
@@ -343,6 +346,9 @@ def main(argv=None) -> int:
         if name == "run":
             p.add_argument("--n", type=int, default=100000)
             p.add_argument("--seed", type=int, default=SEED)
+            p.add_argument("--start", type=int, default=0, help="first star index")
+            p.add_argument("--step", type=int, default=1,
+                           help="index step (two processes --start 0/1 --step 2 share one --out)")
         if name == "refit":
             p.add_argument("--like", help="refit the stars this label fitted, in its order")
         if name == "table":

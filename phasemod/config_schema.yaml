@@ -341,6 +341,14 @@ properties:
         description: >-
           Shortest orbit [d] whose phase-modulation sidelobes (picks at nu +- k/P of the modes) are
           recognised and kept in the light curve; subtracting them would delete the orbit from the delays.
+      modulated_neighbours:
+        type: boolean
+        default: true
+        description: >-
+          Measure the delays twice: in the second pass no unused pick within 1 / segment_length of a
+          measured mode is subtracted at a fixed phase. A pick at nu +- k/P of a used mode, for the
+          orbit the first pass's delays show, is kept as that orbit's sidelobe; the other neighbours
+          are subtracted phase-modulated by the first pass's mean delays (they carry the orbit too).
       noise_model:
         type: boolean
         default: true

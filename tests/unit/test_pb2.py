@@ -142,9 +142,6 @@ def test_sign_blind_period_of_all_modes(porb, e, lo, hi):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 15: with the fit defaults of 2026-12-18 (fit.error_scale on, fit.jitter off) a2 sin i / c comes out "
-    "131.2 +- 1.1 s against the true 135 s (3.5 sigma; the same with the earlier noise model of the delays)"))
 def test_simulated_pb2_from_its_light_curve():
     """The simulator's Fig pb2 system end to end: light curve -> per-mode delays -> assignment -> fitting."""
     spec = dict(porb=100.0, asini=150.0, e=0.8, varpi=1.0, phi_p=0.2, pulsators=2, q=1 / 0.9, n_modes=3,
