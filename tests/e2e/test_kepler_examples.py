@@ -89,9 +89,11 @@ def test_kic6780873_joint_fit_uses_its_rvs(catalogue):
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "issue 15: our P is 9.1579 d against the published 9.1547 +- 0.0003 d with and without the error scale; with it "
-    "(fit.error_scale, k = 0.56 for this two-mode star) its error bar shrank from 0.0014 to 0.0008 d and "
-    "the offset is 3.6 sigma: a bias of the delays, not of the sampler"))
+    "issue 15: our PM + RV P is 9.1579 +- 0.0008 d against the published 9.1547 +- 0.0003 d (3.6 sigma). Not the "
+    "delays: alone they give 9.1579 +- 0.0020 (fit_target, e free) and a circular orbit's chi^2 is lowest at "
+    "9.1567 with 9.1547 at delta chi^2 = 1.0 with the error scale k = 0.56 (2026-12-18); the two modes have no "
+    "neighbour, so the new neighbour handling changes nothing. The 9 RVs of data/examples set the error bar "
+    "(0.0020 -> 0.0008 d) and are not the published orbit's (docs/rv_pb2.md: it misses them by ~20 km/s)"))
 def test_kic6780873_period_within_three_sigma(catalogue):
     _, cand, _ = catalogue
     row = cand.loc["KIC6780873"]
