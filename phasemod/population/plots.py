@@ -70,7 +70,7 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
             ax.annotate(f"{n}", (float(x), 0), xytext=(0, 3), textcoords="offset points", ha="center", fontsize=7, color="0.3")
         if len(limit):  # orbits longer than the data: a lower limit, drawn right of the bins
             x = float(hi[-1]) * 1.8
-            ax.errorbar([x], limit["fraction"], yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1),
+            ax.errorbar([x], limit["fraction"].to_numpy(), yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1),
                         lolims=True, fmt="^", color="C2", label=f"P > span ({limit['porb_lo'].iloc[0]:.0f} d): "
                         f"{int(limit['n_detected'].iloc[0])} long-period, lower limit")
             ax.annotate(f"{int(limit['n_detected'].iloc[0])}", (x, 0), xytext=(0, 3), textcoords="offset points",
@@ -145,8 +145,10 @@ def plot_ep(systems: pd.DataFrame, completeness: pd.DataFrame, summary: pd.DataF
         for pulsators, marker, label in ((1, "o", "PB1"), (2, "s", "PB2")):
             s = systems[systems["pulsators"] == pulsators]
             if len(s):
-                ax.errorbar(s["porb"], s["e"], xerr=[s["porb_err_minus"], s["porb_err_plus"]],
-                            yerr=[s["e_err_minus"], s["e_err_plus"]], fmt=marker, ms=4, capsize=1.5, label=label)
+                v = {k: s[k].to_numpy(float) for k in ("porb", "e", "porb_err_minus", "porb_err_plus",
+                                                         "e_err_minus", "e_err_plus")}
+                ax.errorbar(v["porb"], v["e"], xerr=[v["porb_err_minus"], v["porb_err_plus"]],
+                            yerr=[v["e_err_minus"], v["e_err_plus"]], fmt=marker, ms=4, capsize=1.5, label=label)
         ax.legend(fontsize=7, loc="upper left")
     else:
         _note(ax, "no candidates")
@@ -169,7 +171,9 @@ def _hist(ax, h, quantity, color, label, log=False):
     x = np.sqrt(rows["lo"] * rows["hi"]) if log else (rows["lo"] + rows["hi"]) / 2
     ax.stairs(rows["n"], np.r_[rows["lo"].to_numpy(), rows["hi"].iloc[-1]], color=color, label=label)
     show = rows["n"] > 0
-    ax.errorbar(x[show], rows["n"][show], yerr=[rows["n_err_minus"][show], rows["n_err_plus"][show]], fmt="none",
+    show = show.to_numpy()
+    ax.errorbar(np.asarray(x)[show], rows["n"].to_numpy()[show],
+                yerr=[rows["n_err_minus"].to_numpy()[show], rows["n_err_plus"].to_numpy()[show]], fmt="none",
                 color=color, capsize=1.5, lw=0.8)
 
 
