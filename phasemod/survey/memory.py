@@ -19,8 +19,8 @@ imported; ``rows`` are the light-curve rows of the batch the stage holds
 many copies of them it holds at its peak (the filter keeps its input, its
 results and their concatenation); ``fixed`` and ``per_point`` are the stage's
 own working memory (:data:`STAGE_COST`, measured with
-``benchmarks/bench_memory.py``-style runs of each stage on simulated
-short-cadence stars of 0.13, 0.52 and 2.0 million points), times ``MARGIN``.
+``benchmarks/bench_stage_memory.py``: each stage in a fresh process on
+simulated 1-min stars of 0.13, 0.52 and 2.04 million points), times ``MARGIN``.
 The estimate is computed from counts only, so a rerun decides the same.
 
 At ingest the number of points is known only once a light curve is read: a
