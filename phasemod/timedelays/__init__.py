@@ -30,7 +30,7 @@ from phasemod.timedelays.adaptive import (
     resolved_modes,
 )
 from phasemod.timedelays.beats import remove_beat_signals
-from phasemod.timedelays.modulation import beat_signature, modulation_at
+from phasemod.timedelays.modulation import beat_signature, cadence_of, combination_beat_modes, modulation_at
 from phasemod.timedelays.noise import (
     NOISE_COLUMNS,
     apply_noise_model,
@@ -69,6 +69,8 @@ __all__ = [
     "adaptive_time_delays",
     "remove_beat_signals",
     "modulation_at",
+    "combination_beat_modes",
+    "cadence_of",
     "beat_signature",
     "NOISE_COLUMNS",
     "mode_noise",

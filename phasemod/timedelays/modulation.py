@@ -15,6 +15,16 @@ the relative amplitude modulation at one frequency from the segments'
 phases and amplitudes, and :func:`beat_signature` combines the modes: the
 ratio of amplitude to phase modulation (~1 for a beat, ~0 for an orbit)
 and the significance of the amplitude modulation.
+
+Three modes whose frequencies add up, with signs, to within ``delta`` of a
+multiple of the sampling frequency (``nu_a + nu_b + nu_c = k / cadence -
+delta``; ``k = 0`` is a near-resonant triplet, ``nu_c ~ nu_a + nu_b``)
+beat all three at ``delta``: the combination of any two (or its Nyquist
+reflection) lies ``delta`` from the third.  The combinations are weak, often
+below the noise of the light curve and never picked, so the amplitude
+swings may be lost in the noise while the phases of three strong modes show
+the beat together.  :func:`combination_beat_modes` finds such triples, and
+:func:`beat_signature` counts their modes as beating.
 """
 
 from __future__ import annotations
@@ -22,11 +32,17 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from phasemod.photometry import spectrum
+from scipy import stats
 
-__all__ = ["modulation_at", "beat_signature"]
+from phasemod.constants import KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
+from phasemod.photometry import spectrum
+from phasemod.photometry.cadence import KNOWN_CADENCES
+
+__all__ = ["modulation_at", "combination_beat_modes", "cadence_of", "beat_signature"]
 
 SECONDS_PER_DAY = 86400.0
+#: False-alarm probability of the pooled amplitude modulation of a beating triple's modes.
+_TRIPLE_ALPHA = 1.0e-3
 
 
 def _sinusoid_fit(t, y, sigma, frequency):
@@ -107,6 +123,68 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
     return pd.DataFrame(rows, columns=columns)
 
 
+def combination_beat_modes(freqs, frequency: float, tolerance: float, cadence: float | None) -> list:
+    """Triples of modes that beat at ``frequency`` [c/d] through their combinations.
+
+    Every multiset of three modes ``a <= b <= c`` (a mode may appear twice:
+    ``2 nu_a + nu_c``, a harmonic's combination) and every sign pattern
+    ``nu_a +- nu_b +- nu_c`` is taken to the nearest multiple ``k`` of the
+    sampling frequency ``1 / cadence`` (``k = 0`` only if ``cadence`` is
+    None); a triple whose distance ``delta`` from it lies within
+    ``tolerance`` [c/d] of ``frequency`` beats there.  For ``k != 0`` the
+    reflection is sampled at barycentric time stamps whose rate follows the
+    spacecraft around the Sun, so its beat is phase modulated with the
+    spacecraft's orbit and ``delta +- 1 / P_orbit`` match as well (Kepler:
+    372.5 d; a year otherwise).
+
+    Returns
+    -------
+    list of tuple of int
+        The distinct indices into ``freqs`` of each matching triple.
+    """
+    f = np.asarray(freqs, dtype=float)
+    n = f.size
+    if n < 2:
+        return []
+    fs = 1.0 / cadence if cadence else np.inf
+    year = KEPLER_ORBITAL_PERIOD if cadence and abs(cadence / KEPLER_LC_CADENCE - 1.0) < 0.01 else 365.25
+    i, j, k = (x.ravel() for x in np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij"))
+    keep = (i <= j) & (j <= k) & ~((i == j) & (j == k))
+    i, j, k = i[keep], j[keep], k[keep]
+    found = []
+    for sj in (1.0, -1.0):
+        for sk in (1.0, -1.0):
+            value = f[i] + sj * f[j] + sk * f[k]
+            order = np.round(value / fs) if np.isfinite(fs) else np.zeros_like(value)
+            delta = np.abs(value - fs * order) if np.isfinite(fs) else np.abs(value)
+            hit = np.abs(delta - frequency) < tolerance
+            for side in (-1.0, 1.0):
+                hit |= (order != 0) & (np.abs(delta + side / year - frequency) < tolerance)
+            for a, b, c in zip(i[hit], j[hit], k[hit]):
+                triple = tuple(sorted({int(a), int(b), int(c)}))
+                if triple not in found:
+                    found.append(triple)
+    return found
+
+
+def cadence_of(delays: pd.DataFrame) -> float | None:
+    """The light curve's sampling interval [d], from the fullest segment of a delay table (None if unknown).
+
+    ``(segment_end - segment_start) / n_points`` of the segment with most
+    points, taken to the nearest known cadence
+    (:data:`phasemod.photometry.cadence.KNOWN_CADENCES`) within 10 per cent.
+    """
+    if not {"segment_start", "segment_end", "n_points"} <= set(delays.columns):
+        return None
+    rows = delays[(delays["mode"].astype(str) != "mean") & (delays["n_points"] > 1)]
+    if rows.empty:
+        return None
+    best = rows.loc[rows["n_points"].idxmax()]
+    step = float(best["segment_end"] - best["segment_start"]) / float(best["n_points"])
+    ratios = np.abs(np.log(np.asarray(KNOWN_CADENCES) / step))
+    return float(KNOWN_CADENCES[int(np.argmin(ratios))]) if ratios.min() < np.log(1.1) else None
+
+
 def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4.0, am_ratio_min: float = 0.5) -> dict:
     """How much of the phase modulation at ``frequency`` [c/d] is a beat's.
 
@@ -117,19 +195,41 @@ def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4
     are weighted by their share of the phase modulation (``pm_snr2``), so
     that a mode whose amplitude swings for other reasons (a frequency near
     the Nyquist frequency, a wandering amplitude) but that carries little of
-    the peak does not veto an orbit the other modes show.
+    the peak does not veto an orbit the other modes show.  The modes of a
+    triple whose combinations beat at ``frequency``
+    (:func:`combination_beat_modes`, within 1.5 / span, at the sampling
+    frequency of :func:`cadence_of`) are beat-like together when their
+    amplitude modulation, pooled, is significant (``sum (pi / 4) am_snr^2``,
+    Gamma-distributed for noise, at FAP < 1e-3) and as large as a beat's
+    (``sum w am^2 / sum w pm^2 >= am_ratio_min^2``): a weak combination
+    beats with three strong modes whose amplitude swings may each be lost in
+    the noise.
 
     Returns
     -------
     dict
         ``fraction`` (share of the phase modulation's chi^2 in beat-like
         modes, 0-1; NaN without segment amplitudes), ``n_modes``,
-        ``beat_modes`` (their names), ``table`` (:func:`modulation_at`'s).
+        ``beat_modes`` (their names), ``combination_modes`` (the names of
+        those in a beating triple whose amplitudes swing with it), ``table`` (:func:`modulation_at`'s).
     """
     table = modulation_at(delays, frequency)
     if table.empty or not np.isfinite(table["pm_snr2"]).any() or table["pm_snr2"].sum() <= 0:
-        return {"fraction": np.nan, "n_modes": int(len(table)), "beat_modes": [], "table": table}
-    beat = (table["am_snr"] >= am_snr_min) & (table["am"] >= am_ratio_min * table["pm"])
+        return {"fraction": np.nan, "n_modes": int(len(table)), "beat_modes": [], "combination_modes": [],
+                "table": table}
+    per_mode = delays[delays["mode"].astype(str) != "mean"]
+    span = float(np.ptp(per_mode["time"])) if len(per_mode) else 0.0
+    triples = combination_beat_modes(table["nu"].to_numpy(), frequency, 1.5 / span, cadence_of(delays)) if span > 0 else []
+    in_triple = np.zeros(len(table), bool)
+    w = 1.0 / table["pm_err"].to_numpy() ** 2
+    for triple in triples:
+        rows = list(triple)
+        pooled = float(np.sum(0.25 * np.pi * np.nan_to_num(table["am_snr"].to_numpy()[rows]) ** 2))
+        am2 = np.sum(w[rows] * table["am"].to_numpy()[rows] ** 2)
+        pm2 = np.sum(w[rows] * table["pm"].to_numpy()[rows] ** 2)
+        if stats.gamma.sf(pooled, len(rows)) < _TRIPLE_ALPHA and am2 >= am_ratio_min**2 * pm2:
+            in_triple[rows] = True
+    beat = ((table["am_snr"] >= am_snr_min) & (table["am"] >= am_ratio_min * table["pm"])).to_numpy() | in_triple
     fraction = float(table.loc[beat, "pm_snr2"].sum() / table["pm_snr2"].sum())
     return {"fraction": fraction, "n_modes": int(len(table)), "beat_modes": table.loc[beat, "mode"].tolist(),
-            "table": table}
+            "combination_modes": table.loc[in_triple, "mode"].tolist(), "table": table}

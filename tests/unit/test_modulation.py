@@ -116,3 +116,43 @@ def test_the_segment_choice_does_not_shorten_segments_for_a_beat():
     without = timedelays.dominant_period(short, pmin=2 * SEGMENT, pmax=40.0, beat_fraction=0.0)
     assert without[0] == pytest.approx(1 / SPLIT, rel=0.02) and without[2] > 5
     assert not with_test[0] == pytest.approx(1 / SPLIT, rel=0.02)
+
+
+# Three modes whose sum lies just below the long-cadence sampling frequency (Kepler samples at 48.94 c/d):
+# each pair's combination frequency, reflected at the Nyquist frequency, lies DELTA from the third mode,
+# so all three beat at DELTA (a realistic simulated single star was called an 18.8-d binary).  Amplitudes
+# ~ 1/sqrt(nu) give the three beats one amplitude in seconds, as an orbit would.
+TRIPLE = [(14.887145, 2.43, 1.7), (9.809420, 3.0, -1.06), (24.189325, 1.91, -1.87)]
+FS = 1.0 / KEPLER_LC_CADENCE
+DELTA = FS - sum(nu for nu, _, _ in TRIPLE)  # 0.053 c/d, P = 18.8 d
+
+
+def test_triples_of_modes_beating_through_their_combinations_are_found():
+    freqs = [nu for nu, _, _ in TRIPLE] + [18.11]
+    span = 1400.0
+    found = timedelays.combination_beat_modes(freqs, DELTA, 1.5 / span, KEPLER_LC_CADENCE)
+    assert (0, 1, 2) in found and all(3 not in t for t in found)
+    # barycentric time stamps phase modulate the reflection with the spacecraft's orbit: sidelobes at 1/372.5 d
+    assert (0, 1, 2) in timedelays.combination_beat_modes(freqs, DELTA + 1 / 372.5, 1.5 / span, KEPLER_LC_CADENCE)
+    assert timedelays.combination_beat_modes(freqs, DELTA + 0.01, 1.5 / span, KEPLER_LC_CADENCE) == []
+    # a near-resonant triplet (nu_c ~ nu_a + nu_b) beats without any sampling
+    assert (0, 1, 2) in timedelays.combination_beat_modes([10.0, 12.5, 22.55], 0.05, 1e-3, None)
+
+
+def test_a_triple_beating_through_weak_combinations_is_not_an_orbit():
+    rng = np.random.default_rng(6)
+    t = sampling(1400.0)
+    kappa = 0.003  # combination amplitude per mmag^2 of its parents: 0.014-0.022 mmag, far below the noise
+    combos = [(TRIPLE[a][0] + TRIPLE[b][0], kappa * TRIPLE[a][1] * TRIPLE[b][1], TRIPLE[a][2] + TRIPLE[b][2])
+              for a, b in ((0, 1), (0, 2), (1, 2))]
+    modes = TRIPLE + [(18.11, 1.9, -1.1), (22.83, 1.2, -0.8), (12.19, 1.2, -2.3)]
+    flux = light_curve(t, modes + combos, rng=rng, noise=0.4)
+    delays = timedelays.measure_time_delays(t, flux, [m[0] for m in modes], segment_length=4.5, t_ref=0.0)
+    delays = timedelays.apply_noise_model(delays)
+    sig = timedelays.beat_signature(delays, DELTA)
+    assert set(sig["combination_modes"]) == {"0", "1", "2"} and sig["fraction"] > 0.9
+    # each mode's amplitude swing alone is not always significant: the triple's, pooled, is
+    assert (sig["table"]["am_snr"].iloc[:3] < 4).any()
+    fooled = detection.classify(delays, {"null_fap": 0.0, "beat_fraction": 0.0})
+    assert fooled["status"] == "binary" and fooled["peak_period"] == pytest.approx(1 / DELTA, rel=0.02)
+    assert detection.classify(delays, {"null_fap": 0.0})["status"] == "not_detected"
