@@ -60,8 +60,8 @@ MARGIN = 1.5
 #: holds already. Measured on one simulated Kepler short-cadence star (1-min, 0.13 / 0.52 / 2.04 million
 #: points, peak RSS minus RSS before the stage; docs/robustness.md): ingest of a text file 55 / 124 /
 #: 247 MB, filter 68 / 127 / 298 MB, frequencies 166 / 277 / 415 MB, time delays 35 / 56 / 262 MB.
-#: ``detect`` runs the whole hound on injected copies of a light curve (frequencies and time delays),
-#: ``vetting`` draws one (both estimated, not measured at these sizes).
+#: ``detect`` runs the whole hound on injected copies of a light curve (frequencies and time delays;
+#: measured 173 MB with one injection at 0.52 million points), ``vetting`` draws one (not measured).
 STAGE_COST = {
     "ingest": (50.0, 250.0),
     "filter": (50.0, 250.0),
