@@ -757,6 +757,18 @@ properties:
         type: boolean
         default: true
         description: Fit a linear trend of the delays (a slow frequency drift) with the orbit.
+      instrument_zero_points:
+        type: boolean
+        default: true
+        description: >-
+          Joint Kepler + TESS delays (an `instrument` column): one zero point per instrument in the orbit
+          fit, integrated out (passbands shift a mode's phase; docs/tess.md); false = one for both.
+          Joint PM + RV and PB2 fits have one zero point either way.
+      zero_point_width:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: Gaussian prior width [s] of each instrument's offset (null = flat, the offset unknown).
       n_chains:
         type: integer
         minimum: 2

@@ -386,8 +386,8 @@ def fit_orbit(
     max_readapt=FIT["max_readapt"],
     error_scale=False,
     asini_prior=FIT["asini_prior"],
-    instrument_zero_points=True,
-    zero_point_width=None,
+    instrument_zero_points=FIT["instrument_zero_points"],
+    zero_point_width=FIT["zero_point_width"],
 ):
     """Fit a Keplerian orbit to time delays: period search, PM2 start, MCMC.
 
@@ -594,6 +594,8 @@ def fit_joint(
     max_readapt=FIT["max_readapt"],
     error_scale=False,
     asini_prior=FIT["asini_prior"],
+    instrument_zero_points=False,
+    zero_point_width=None,
 ):
     """Fit one orbit to time delays and/or RVs of one or both stars (paper Sect 4).
 
@@ -636,6 +638,9 @@ def fit_joint(
     asini_prior : {"modified_jeffreys", "uniform"}, optional
         Prior of a1 sin i / c (and a2 sin i / c), as :func:`fit_orbit`; the knee
         of each star from its delays (uniform for an RV-only fit).
+    instrument_zero_points, zero_point_width : optional
+        Accepted so that every fit setting reaches every fit; joint fits have one zero point per
+        delay set (a zero point per instrument is :func:`fit_orbit`'s only).
     other parameters
         As :func:`fit_orbit`; ``marginalise_linear=False`` (sampled tau0 and
         gradient) exists for one star's delays only.
