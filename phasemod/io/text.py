@@ -70,6 +70,10 @@ TIME_FORMATS = ("bjd", "bjd-2400000", "bkjd", "btjd")
 FLUX_TYPES = ("flux", "mag", "mmag")
 
 _MAX_HEADER_LINES = 1000  # more non-numeric lines than this before any data: not a table
+#: Longest line accepted [characters]: a light-curve row is a few numbers (< 100 characters), a
+#: header or comment line a few hundred. A longer "line" is junk or a binary file without newlines,
+#: whose accumulation cost 83 s and 2.7 GB for 100 MB before it was refused (issue 20).
+MAX_LINE_CHARS = 65536
 _ALIASES = {"bjd2400000": "bjd-2400000", "bjd-2454833": "bkjd", "magnitude": "mag", "ppt": "mmag"}
 
 
@@ -279,10 +283,11 @@ def _clean(text: str) -> str:
 class _Lines:
     """The decoded lines of a capped byte stream, one piece (1 MiB) at a time.
 
-    NUL bytes and bytes that are not UTF-8 are errors as soon as they are
-    read; ``content`` tells afterwards whether any line held more than white
-    space and ``done`` whether the end was reached (an empty file, from a
-    table without data rows).
+    NUL bytes, bytes that are not UTF-8 and lines longer than
+    :data:`MAX_LINE_CHARS` are errors as soon as they are read; ``content``
+    tells afterwards whether any line held more than white space and
+    ``done`` whether the end was reached (an empty file, from a table
+    without data rows).
     """
 
     def __init__(self, reader, name: str):
@@ -307,6 +312,9 @@ class _Lines:
             consumed += len(piece)
             lines = (rest + _clean(text)).split("\n")
             rest = lines.pop()
+            if len(rest) > MAX_LINE_CHARS or any(len(line) > MAX_LINE_CHARS for line in lines):
+                raise IngestError(f"{self.name}: a line longer than {MAX_LINE_CHARS} characters (before byte "
+                                  f"{consumed}): not a light-curve table")
             for line in lines:
                 self.content = self.content or bool(line.strip())
                 yield line

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import gzip
 import tempfile
+import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -265,3 +268,38 @@ def test_round_trip(lc, time_format, flux_type, sep, header, unicode_minus):
     np.testing.assert_allclose(back["flux_err"], lc["flux_err"], atol=1e-6, rtol=0)
     np.testing.assert_array_equal(back["quarter"], lc["quarter"])
     assert isinstance(back, pd.DataFrame)
+
+
+# ------------------------------------------- junk without newlines (issue 20, item 7)
+
+
+@pytest.mark.parametrize("compressed", [False, True], ids=["plain", "gzip"])
+def test_a_table_without_newlines_is_refused_at_once_in_little_memory(tmp_path, compressed):
+    # 20 MB of "1 " without a newline (a .txt.gz of it is 20 kB): every 1-MiB piece was appended to one
+    # growing "line", 83 s and 2.7 GB for 100 MB before the row was refused; a 200-MB file under the
+    # default max_file_mb would have needed ~5 GB
+    body = b"1 " * 10_000_000
+    path = tmp_path / ("junk.txt.gz" if compressed else "junk.txt")
+    if compressed:
+        with gzip.open(path, "wb") as fh:
+            fh.write(body)
+    else:
+        path.write_bytes(body)
+    tracemalloc.start()
+    start = time.perf_counter()
+    try:
+        with pytest.raises(IngestError, match="a line longer than 65536 characters"):
+            read_lightcurve(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert time.perf_counter() - start < 5
+    assert peak < 16e6, f"{peak / 1e6:.0f} MB traced while refusing it"
+
+
+def test_long_comment_lines_within_the_limit_are_still_read(tmp_path):
+    t, flux = _series(3000)
+    lines = ["# " + "x" * 5000, "time flux"] + [f"{a:.6f} {b:.6f}" for a, b in zip(t, flux)]
+    lc = read_lightcurve(_table(tmp_path, "\n".join(lines) + "\n"), time_format="bjd-2400000", flux_type="mmag",
+                         min_span_days=0)
+    assert len(lc) == 3000
