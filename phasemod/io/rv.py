@@ -33,6 +33,9 @@ RV_COLUMNS = ("time", "rv", "rv_err")
 
 #: Fastest plausible line-of-sight velocity [km/s] of a star in a binary; beyond it the column is not km/s.
 MAX_ABS_RV = 2000.0
+#: Largest RV file accepted, decompressed [bytes]: 10 MB is ~300,000 epochs (a few hundred are
+#: typical); read whole into memory, a larger one could cost a batch job gigabytes (issue 20).
+MAX_RV_FILE_BYTES = 10_000_000
 
 
 class RVError(LightCurveError):
@@ -116,7 +119,7 @@ def read_rv(path, time_format=None) -> pd.DataFrame:
     if not path.is_file():
         raise RVError(f"{name}: RV file not found")
     try:
-        raw = read_text_bytes(path)  # plain, or gzip / xz / bzip2 compressed
+        raw = read_text_bytes(path, MAX_RV_FILE_BYTES)  # plain, or gzip / xz / bzip2 compressed
     except (OSError, ValueError) as exc:
         raise RVError(f"{name}: cannot read ({exc})") from None
     if b"\x00" in raw:

@@ -195,8 +195,14 @@ def detect_flux_type(values: np.ndarray, name: str = "table") -> tuple[str, str]
 
 
 def parse_table(text: str, name: str = "table", max_rows: int | None = None):
-    """Parse the numeric rows of a text table held in memory (see :func:`parse_lines`)."""
-    return parse_lines(text.split("\n"), name, max_rows)
+    """Parse the numeric rows of a text table held in memory (see :func:`parse_lines`).
+
+    A line longer than :data:`MAX_LINE_CHARS` is an :class:`IngestError`, as in a streamed table.
+    """
+    lines = text.split("\n")
+    if any(len(line) > MAX_LINE_CHARS for line in lines):
+        raise IngestError(f"{name}: a line longer than {MAX_LINE_CHARS} characters: not a table")
+    return parse_lines(lines, name, max_rows)
 
 
 def parse_lines(lines, name: str = "table", max_rows: int | None = None):

@@ -56,3 +56,19 @@ def test_decompression_is_capped(tmp_path):
     assert len(read_text_bytes(bomb)) == 1_000_000
     with pytest.raises(ValueError, match="more than 1000 bytes"):
         read_text_bytes(bomb, limit=1000)
+
+
+def test_an_rv_file_that_inflates_to_megabytes_is_refused_before_it_is_held(tmp_path):
+    # An RV file is read whole: a 180-kB .gz of 200 MB (the light curves' cap) would have been decoded,
+    # split and parsed in memory, gigabytes in a fit job; RV files are capped at 10 MB (~300,000 epochs)
+    row = b"55000.1 12.5 0.4\n"
+    bomb = tmp_path / "rv.txt.gz"
+    with gzip.open(bomb, "wb") as fh:
+        for _ in range(12):
+            fh.write(row * (1_000_000 // len(row) + 1))
+    with pytest.raises(RVError, match="cannot read .*more than 10000000 bytes"):
+        read_rv(bomb)
+    junk = tmp_path / "rv_one_line.txt"
+    junk.write_bytes(b"1 " * 1_000_000)  # 2 MB, no newline
+    with pytest.raises(RVError, match="a line longer than 65536 characters"):
+        read_rv(junk)
