@@ -130,16 +130,10 @@ def test_a_full_kepler_short_cadence_star_fits_the_default_job_and_the_profile_g
 
 
 PEAK = """
-import resource, sys
+import sys, tracemalloc
 import numpy as np, pandas as pd
 from phasemod.survey import stages
 from phasemod.survey.memory import MARGIN, STAGE_COST
-
-
-def rss_mb():
-    with open("/proc/self/status") as fh:
-        return next(int(line.split()[1]) * 1024 / 1e6 for line in fh if line.startswith("VmRSS"))
-
 
 n = int(sys.argv[2])
 rng = np.random.default_rng(4)
@@ -150,19 +144,23 @@ flux = sum(a * np.cos(2 * np.pi * f * t + f) for f, a in zip(freqs, amps)) + rng
 lc = pd.DataFrame({"target": "s", "time": t, "flux": flux, "flux_err": 0.3, "quarter": np.int16(2)})
 status = pd.DataFrame([{"target": "s", "status": "ok", "stage": "ingest", "reason": "", "seconds": 0.0}])
 stage = {"filter": stages.filter_batch, "frequencies": stages.frequencies_batch}[sys.argv[1]]
-before = rss_mb()
+tracemalloc.start()  # numpy's arrays are traced too
+held, _ = tracemalloc.get_traced_memory()
 out, st = stage(lc, status, {"job_memory_mb": None})
+_, peak = tracemalloc.get_traced_memory()
 assert st.loc[0, "status"] == "ok", st.loc[0, "reason"]
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6
 fixed, per_point = STAGE_COST[sys.argv[1]]
-print(peak - before, MARGIN * (fixed + per_point * n / 1e6))
+print((peak - held) / 1e6, MARGIN * (fixed + per_point * n / 1e6))
 """
 
 
-@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads VmRSS from /proc")
 @pytest.mark.parametrize("stage,n", [("filter", 200_000), ("frequencies", 100_000)])
 def test_the_estimate_bounds_the_measured_peak(stage, n):
-    """What the stage itself adds to the process's resident memory stays below its estimated working memory."""
+    """What the stage allocates at its peak (Python and numpy, traced) stays below its estimated working memory.
+
+    Traced allocations, not the resident memory: that also moves with the pages other processes of a
+    shared machine make the kernel drop and reload (up to +60 MB between two runs of the same stage here).
+    """
     out = subprocess.run([sys.executable, "-c", PEAK, stage, str(n)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     used_mb, estimate_mb = map(float, out.stdout.split()[-2:])
