@@ -37,8 +37,8 @@ properties:
       and filter). Before each target, every stage estimates from its number of points (and the batch's light
       curves it holds) what the job will need (phasemod.survey.memory, docs/robustness.md); a target that
       would not fit becomes a `failed` row with the reason instead of the whole batch job being killed for
-      running out of memory. A full Kepler short-cadence star (2 million points) needs ~1.5 GB. null = no
-      check (ingest.max_points still is).
+      running out of memory. A full Kepler short-cadence star (2 million points) is estimated at ~1.6 GB
+      (measured peaks below 1 GB). null = no check (ingest.max_points still is).
   m1:
     type: number
     exclusiveMinimum: 0
