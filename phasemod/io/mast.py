@@ -82,6 +82,7 @@ from phasemod.config import defaults
 from phasemod.io.canonical import LightCurveError
 from phasemod.io.errors import IngestError
 from phasemod.io.fits_structure import read_fits_bytes
+from phasemod.tables import as_if_created
 
 try:
     import fcntl
@@ -835,6 +836,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
         _lock(fd)
+        as_if_created(tmp)  # a cache shared by a group: readable as an ordinary file (not mkstemp's 0600)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -1334,6 +1336,7 @@ def _transfer(client: _Client, file_url: str, directory: Path, name: str):
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".part")
     try:
         _lock(fd)  # until closed: a live transfer's file is never taken for a stale one
+        as_if_created(tmp)  # a cache shared by a group: readable as an ordinary file (not mkstemp's 0600)
         digest = hashlib.sha256()
         with os.fdopen(fd, "wb") as fh:
 

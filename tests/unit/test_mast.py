@@ -186,6 +186,22 @@ def test_downloads_all_quarters_and_skips_short_cadence(mirror, llc, tmp_path):
     assert leftovers(tmp_path / "009651065") == []
 
 
+def test_a_shared_cache_is_readable_by_the_group(mirror, llc, tmp_path):
+    """Downloaded files and the manifest get the umask's permissions, not mkstemp's owner-only 0600.
+
+    The accident (issue 20): a cache on a group project space, shared by two surveys of two users,
+    could be read by the user who filled it only.
+    """
+    old = os.umask(0o002)
+    try:
+        download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
+    finally:
+        os.umask(old)
+    files = sorted(p for p in tmp_path.rglob("*") if p.is_file())
+    assert any(p.name == MANIFEST_NAME for p in files) and any(p.suffix == ".fits" for p in files)
+    assert {p.name: oct(p.stat().st_mode & 0o777) for p in files} == {p.name: oct(0o664) for p in files}
+
+
 def test_rerun_downloads_nothing(mirror, llc, tmp_path):
     first = download_kepler_lightcurves(KIC, tmp_path, base_url=mirror.base_url, **FAST)
     mirror.reset_counts()
