@@ -690,9 +690,10 @@ properties:
         type: boolean
         default: true
         description: >-
-          Add a row "P > span" to fraction_period: the long_period_candidate targets (fewer than
-          detect.min_cycles_binary cycles in the data, or curvature; most have no fit) over the searched
-          targets, uncorrected (a lower limit). They are in no other bin unless fitted.
+          Add a row "P > span / detect.min_cycles_binary" to fraction_period: the long_period_candidate
+          targets (fewer than detect.min_cycles_binary cycles in the data, or curvature; fitted or not)
+          over the searched targets, uncorrected (a lower limit). Unfitted ones (fit.include_long_period
+          false) are in no other bin.
   figures:
     type: object
     additionalProperties: false

@@ -49,7 +49,8 @@ def main(argv=None) -> dict:
     tables = population_tables(frames["targets"], frames["candidates"], frames["completeness"],
                                frames["detection_limits"], config["population"], chain_files([args.results / "chains"]),
                                seed=int(config["seed"]), default_m1=float(config["m1"]),
-                               injected_eccentricity=config["completeness"]["eccentricity"])
+                               injected_eccentricity=config["completeness"]["eccentricity"],
+                               min_cycles_binary=float(config["detect"]["min_cycles_binary"]))
     paths = population_figures(tables, args.figures or args.results / "figures" / "population", args.prefix)
     if args.tables:
         for name, value in tables.items():

@@ -129,7 +129,8 @@ def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_
         f"P = {p[0]:g}-{p[1]:g} d and m2 = {m2[0]:g}-{m2[1]:g} Msun: "
         f"<b>{f:.3f}</b> (-{lo:.3f} / +{hi:.3f}, 68 per cent).</p>",
         "<h3>against period</h3>", table_html(fraction_period.reindex(columns=cols), table_id="fraction_period"),
-        "".join(f'<p id="long_period">Orbits longer than the data (P &gt; {r.porb_lo:.0f} d, the median span): '
+        "".join(f'<p id="long_period">Orbits longer than the data (P &gt; {r.porb_lo:.0f} d, the median span '
+                '/ detect.min_cycles_binary): '
                 f"{int(r.n_detected)} long_period_candidate targets of {int(r.n_targets)}, a fraction of at least "
                 f"{r.fraction:.3f} (-{r.fraction_err_minus:.3f} / +{r.fraction_err_plus:.3f}; completeness taken "
                 "as 1, row kind lower_limit).</p>" for r in limit.itertuples()),

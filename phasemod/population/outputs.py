@@ -48,7 +48,8 @@ def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config
         ``per_candidate``: the folder of one page per candidate
         (:func:`phasemod.population.candidate_pages.candidate_pages`).
     config : dict
-        The survey settings (``population``, ``seed``, ``m1`` and ``completeness.eccentricity`` are used).
+        The survey settings (``population``, ``seed``, ``m1``, ``completeness.eccentricity`` and
+        ``detect.min_cycles_binary`` are used).
     provenance : dict
         Stored in every table.
     chains_dirs : iterable of path
@@ -67,7 +68,8 @@ def run_population(catalogue: dict, tables_dir, figures_dir, pages: dict, config
     tables = population_tables(frames["targets"], frames["candidates"], frames["completeness"],
                                frames["detection_limits"], config.get("population"), chain_files(chains_dirs),
                                seed=int(config.get("seed", 0)), default_m1=float(config.get("m1", 1.8)),
-                               injected_eccentricity=(config.get("completeness") or {}).get("eccentricity"))
+                               injected_eccentricity=(config.get("completeness") or {}).get("eccentricity"),
+                               min_cycles_binary=(config.get("detect") or {}).get("min_cycles_binary"))
     for name in TABLE_NAMES:
         frame, columns = tables[name]
         write_table(frame, Path(tables_dir) / f"{name}.parquet", provenance, columns)

@@ -71,7 +71,7 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
         if len(limit):  # orbits longer than the data: a lower limit, drawn right of the bins
             x = float(hi[-1]) * 1.8
             ax.errorbar([x], limit["fraction"].to_numpy(), yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1),
-                        lolims=True, fmt="^", color="C2", label=f"P > span ({limit['porb_lo'].iloc[0]:.0f} d): "
+                        lolims=True, fmt="^", color="C2", label=f"P > {limit['porb_lo'].iloc[0]:.0f} d (span / min cycles): "
                         f"{int(limit['n_detected'].iloc[0])} long-period, lower limit")
             ax.annotate(f"{int(limit['n_detected'].iloc[0])}", (x, 0), xytext=(0, 3), textcoords="offset points",
                         ha="center", fontsize=7, color="C2")

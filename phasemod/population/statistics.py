@@ -216,15 +216,16 @@ def fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: 
     return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
 
 
-def long_period_row(smp: Sample, targets: pd.DataFrame, span_days: float) -> dict:
+def long_period_row(smp: Sample, targets: pd.DataFrame, span_days: float, min_cycles: float = 1.5) -> dict:
     """The fraction-against-period row of orbits longer than the data: a lower limit.
 
     A ``long_period_candidate`` target (a peak with fewer than ``detect.min_cycles_binary``
-    cycles in the data, or curvature) has no period to bin, and by default no fit.  The row
-    counts every such target among the searched targets with a completeness, with every
-    target's completeness taken as 1 (what P > span would need is not measured), so its
-    fraction is a lower limit on the fraction of targets with a companion longer than about
-    the span; ``kind`` is ``lower_limit``.  Fitted ones are also in the period bin of their fit.
+    cycles in the data, i.e. P > span / min_cycles, or curvature) has no period to bin unless it
+    was fitted (``fit.include_long_period``).  The row counts every such target among the
+    searched targets with a completeness, with every target's completeness taken as 1 (what
+    such orbits need is not measured), so its fraction is a lower limit on the fraction of
+    targets with a companion of P > span / min_cycles (``porb_lo``); ``kind`` is
+    ``lower_limit``.  Fitted ones are also in the period bin of their fit.
 
     Parameters
     ----------
@@ -232,7 +233,9 @@ def long_period_row(smp: Sample, targets: pd.DataFrame, span_days: float) -> dic
     targets : pandas.DataFrame
         The targets catalogue (``target``, ``status``).
     span_days : float
-        The median span of the delays [d]: the row's lower period edge.
+        The median span of the delays [d].
+    min_cycles : float
+        ``detect.min_cycles_binary``: the row's lower period edge is ``span_days / min_cycles``.
     """
     status = targets.set_index("target")["status"] if len(targets) else pd.Series(dtype=str)
     detected = np.array([status.get(t) == "long_period_candidate" for t in smp.targets], dtype=bool)
@@ -240,7 +243,7 @@ def long_period_row(smp: Sample, targets: pd.DataFrame, span_days: float) -> dic
     post = summarise_posterior(fraction_posterior(np.ones(n_t), detected)) if n_t else {
         k: np.nan for k in ("fraction", "fraction_err_minus", "fraction_err_plus", "fraction_mode", "fraction_upper95")}
     n = int(detected.sum())
-    return {"porb_lo": span_days, "porb_hi": np.inf, "m2_lo": np.nan, "m2_hi": np.nan, "n_targets": n_t,
+    return {"porb_lo": span_days / min_cycles, "porb_hi": np.inf, "m2_lo": np.nan, "m2_hi": np.nan, "n_targets": n_t,
             "n_detected": n, "n_detected_mean": float(n), "n_detected_std": 0.0, "completeness_mean": np.nan,
             "n_effective": np.nan, "fraction_raw": n / n_t if n_t else np.nan, **post, "n_floored": 0,
             "kind": "lower_limit"}
@@ -466,7 +469,7 @@ def total_fraction(smp: Sample, cfg: PopulationConfig, draws: pd.DataFrame, medi
 
 def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completeness: pd.DataFrame,
                       limits: pd.DataFrame, config=None, chains=None, seed: int = 0, default_m1: float = 1.8,
-                      injected_eccentricity: dict | None = None) -> dict:
+                      injected_eccentricity: dict | None = None, min_cycles_binary: float | None = None) -> dict:
     """Every population table of a survey.
 
     Parameters
@@ -484,6 +487,8 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         m1 [Msun] where neither the targets nor the candidates give one.
     injected_eccentricity : dict, optional
         The ``completeness.eccentricity`` setting the injections were drawn with (default: the schema's).
+    min_cycles_binary : float, optional
+        ``detect.min_cycles_binary`` (default: the schema's): the P > span / min_cycles row.
 
     Returns
     -------
@@ -494,6 +499,8 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         posterior draws (a DataFrame, not written by the rule).
     """
     cfg = PopulationConfig.from_any(config)
+    if min_cycles_binary is None:
+        min_cycles_binary = float(defaults("detect")["min_cycles_binary"])
     targets = targets if len(targets) else pd.DataFrame({"target": pd.Series(dtype=str), "status": pd.Series(dtype=str)})
     smp = sample(targets, candidates, completeness, limits, cfg, default_m1, injected_eccentricity)
     m1_map = dict(zip(smp.targets, smp.m1)) | {t: m for t, m in _m1_of(targets, default_m1).items() if t not in smp.index}
@@ -510,7 +517,8 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
     summary = summary_table(targets, smp, systems, total, sources)
     if cfg.long_period:
         span = float(summary.set_index("item")["value"].get("median_span_days", np.nan))
-        f_period = pd.concat([f_period, pd.DataFrame([long_period_row(smp, targets, span)])], ignore_index=True)
+        row = long_period_row(smp, targets, span, min_cycles_binary)
+        f_period = pd.concat([f_period, pd.DataFrame([row])], ignore_index=True)
         f_period = f_period.astype({"kind": str})
     out = {
         "fraction_period": (f_period, FRACTION_COLUMNS),

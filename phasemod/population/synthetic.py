@@ -183,7 +183,7 @@ def synthetic_survey(n_targets: int, fraction: float, seed: int = 0, porb_range=
         Eccentricities of the injections (uniform) that the completeness grid averages over.
     long_period_beyond : float, optional
         Detected companions with a true P [d] above this become ``long_period_candidate``
-        targets without a candidate row (as the survey leaves them unfitted by default).
+        targets without a candidate row (as the survey leaves them with ``fit.include_long_period: false``).
     """
     n = int(n_targets)
     ids = np.array([f"syn{i:05d}" for i in range(n)], dtype=object)

@@ -268,11 +268,11 @@ def test_long_period_candidates_without_a_fit_are_counted_as_a_lower_limit_beyon
     f, summ = out["fraction_period"][0], out["summary"][0].set_index("item")["value"]
     row = f[f["kind"] == "lower_limit"].iloc[0]
     assert (f["kind"] == "corrected").sum() == 5 and np.isinf(row["porb_hi"])
-    assert row["porb_lo"] == summ["median_span_days"] == 1450.0
+    assert summ["median_span_days"] == 1450.0 and row["porb_lo"] == pytest.approx(1450.0 / 1.5)  # min_cycles_binary
     assert row["n_detected"] == len(lpc) == summ["long_period_counted"] == summ["long_period_unfitted"]
     assert row["n_targets"] == 600 and row["fraction_raw"] == pytest.approx(len(lpc) / 600)
     # a lower limit: below the truth of every companion longer than 1000 d (their completeness < 1)
-    truth = true_fraction(s, 1000.0, 3000.0, 0.0125, 2.0)
+    truth = true_fraction(s, row["porb_lo"], 3000.0, 0.0125, 2.0)
     assert row["fraction"] - 2 * row["fraction_err_minus"] < truth
     assert row["fraction"] == pytest.approx(len(lpc) / 600, abs=2 * row["fraction_err_minus"])
     assert not lpc & set(out["systems"][0]["target"])
