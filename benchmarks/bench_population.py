@@ -14,6 +14,15 @@ so ``uniform`` measures what a wrong m2 prior costs.
 
     python benchmarks/bench_population.py pipeline OUT_FOLDER [n_stars] [fraction]
 
+    python benchmarks/bench_population.py eccentric [n_targets]
+
+draws ``n_targets`` (default 2000) stars whose companions have e uniform on 0-0.95 (the injections
+0-0.8) and leaves detected companions beyond 967 d (span / 1.5 cycles) unfitted long-period
+candidates: the fractions with ``population.eccentricity`` set to the companions' distribution and
+left at the injections', and the long-period row against the truth.
+
+    python benchmarks/bench_population.py pipeline OUT_FOLDER [n_stars] [fraction]
+
 writes a simulated population for the whole light-curve pipeline instead: ``OUT_FOLDER/targets.csv``
 (``n_stars`` simulated stars, default 150; with probability ``fraction``, default 0.5, a companion
 of log-uniform P over 10-3000 d, log-uniform m2 over 0.08-2 Msun, isotropic inclination, e uniform
@@ -91,6 +100,36 @@ def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
               f"({len(inside[axis])} intervals)")
 
 
+def eccentric(n_targets=2000):
+    """Companions of e up to 0.95 and unfitted long-period candidates: e assumed right and left at the injections'."""
+    s = synthetic_survey(n_targets, 0.5, seed=3, e_range=(0.0, 0.95), long_period_beyond=1450.0 / 1.5)
+    print(f"## {n_targets} stars, e uniform on 0-0.95, {len(s.candidates)} fitted, "
+          f"{(s.targets['status'] == 'long_period_candidate').sum()} unfitted long-period candidates\n")
+    print("| e assumed | axis | bin | fraction | truth | z |\n|---|---|---|---|---|---|")
+    for label, assumed in (("0-0.95 (right)", {"distribution": "uniform", "low": 0.0, "high": 0.95}),
+                           ("injections' 0-0.8", None)):
+        t0 = time.time()
+        out = population_tables(s.targets, s.candidates, s.completeness, s.limits, {"eccentricity": assumed}, seed=1,
+                                injected_eccentricity=s.injected_eccentricity)
+        for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
+            f = out[name][0]
+            for r in f.to_dict("records"):
+                if r["kind"] == "lower_limit":
+                    truth = true_fraction(s, r["porb_lo"], 3000.0, 0.0125, 2.0)
+                    print(f"| {label} | porb | > {r['porb_lo']:.0f} d (lower limit) | {r['fraction']:.4f} "
+                          f"-{r['fraction_err_minus']:.4f} +{r['fraction_err_plus']:.4f} | {truth:.4f} | |")
+                    continue
+                truth = true_fraction(s, r["porb_lo"], r["porb_hi"], r["m2_lo"], r["m2_hi"])
+                err = r["fraction_err_minus"] if r["fraction"] > truth else r["fraction_err_plus"]
+                b = f"{r['porb_lo']:g}-{r['porb_hi']:g} d" if axis == "porb" else f"{r['m2_lo']:g}-{r['m2_hi']:g} Msun"
+                print(f"| {label} | {axis} | {b} | {r['fraction']:.4f} -{r['fraction_err_minus']:.4f} "
+                      f"+{r['fraction_err_plus']:.4f} | {truth:.4f} | {(r['fraction'] - truth) / err:+.2f} |")
+        summ = out["summary"][0].set_index("item")["value"]
+        print(f"| {label} | total | 10-3000 d, 0.08-2 Msun | {summ['total_fraction']:.4f} "
+              f"-{summ['total_fraction_err_minus']:.4f} +{summ['total_fraction_err_plus']:.4f} | "
+              f"{true_fraction(s, 10, 3000, 0.08, 2.0):.4f} | ({time.time() - t0:.0f} s) |")
+
+
 def pipeline_population(folder, n_stars=150, fraction=0.5, seed=19):
     """Write targets.csv, truth.csv and config.yaml of a simulated population for the whole pipeline."""
     folder = Path(folder)
@@ -155,6 +194,8 @@ def pipeline_score(folder):
 if __name__ == "__main__":
     if sys.argv[1:2] == ["pipeline"]:
         pipeline_population(sys.argv[2], *(int(a) for a in sys.argv[3:4]), *(float(a) for a in sys.argv[4:5]))
+    elif sys.argv[1:2] == ["eccentric"]:
+        eccentric(*(int(a) for a in sys.argv[2:3]))
     elif sys.argv[1:2] == ["score"]:
         pipeline_score(sys.argv[2])
     else:
