@@ -135,7 +135,9 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
     (k = 1 .. ``max_harmonic``) of every used mode ``j``, with relative amplitudes
     ``J1(alpha_k) / J0 ~ alpha_k / 2 = pi nu_j a_k`` for a harmonic of amplitude
     ``a_k`` in that mode's delays (:func:`harmonic_amplitudes`, measured on the
-    mode's own delays, so that the two stars of a PB2 each predict their own).  A
+    mode's own delays, so that the two stars of a PB2 each predict their own, or
+    on the weighted mean, for a mode whose own sidelobes were both subtracted in
+    the first pass and whose delays show no orbit any more).  A
     candidate pick at one of them (within ``tolerance`` x (1 + k) / 2 [c/d]) whose
     amplitude ratio to that mode lies within ``factor`` of the prediction (the
     prediction's own 2-sigma range widened so) is the orbit's signal, whatever else
@@ -182,16 +184,17 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
             n = int(np.argmin(np.abs(d - harmonics / porb)))
             if abs(d - harmonics[n] / porb) >= tolerance * (1 + harmonics[n]) / 2:
                 continue
-            if p not in predicted:
-                predicted[p] = harmonic_amplitudes(delays, str(p), porb, harmonics.size)
-            a_k, sd_k = predicted[p][0][n], predicted[p][1][n]
-            if not np.isfinite(a_k):
-                continue
+            for key in (str(p), "mean"):
+                if key not in predicted:
+                    predicted[key] = harmonic_amplitudes(delays, key, porb, harmonics.size)
             ratio = amp[i] / amp[j]
-            lo = np.pi * f[j] * max(a_k - 2 * sd_k, 0.0) / DAY / factor
-            hi = np.pi * f[j] * (a_k + 2 * sd_k) / DAY * factor
-            if lo <= ratio <= hi:
-                out[i] = True
+            for key in (str(p), "mean"):
+                a_k, sd_k = predicted[key][0][n], predicted[key][1][n]
+                lo = np.pi * f[j] * max(a_k - 2 * sd_k, 0.0) / DAY / factor
+                hi = np.pi * f[j] * (a_k + 2 * sd_k) / DAY * factor
+                if np.isfinite(a_k) and lo <= ratio <= hi:
+                    out[i] = True
+            if out[i]:
                 break
     return out
 

@@ -66,3 +66,20 @@ def test_a_neighbour_is_removed_with_its_phase_modulation():
     # without the period, the segments' delays interpolated: smeared and cut off between them, yet better
     interpolated = light - modulated_sinusoids(t, [nu], a, ph, 0.0, delay_curve(t, delays, mode="0"))
     assert np.std(modulated) < np.std(interpolated) < 0.5 * np.std(fixed)
+
+
+def test_a_mode_whose_sidelobes_were_both_subtracted_is_predicted_by_the_mean():
+    """Both first sidelobes subtracted in the first pass: that mode's delays show no orbit, the mean still does."""
+    ratio = np.pi * NU * ASINI / DAY
+    orbit = _delays()
+    quiet = orbit.assign(tau=lambda d: d["tau"] - ASINI * np.sinc(10.0 / PORB) * np.sin(2 * np.pi * d["time"] / PORB))
+    table = pd.concat([quiet, orbit.assign(mode="mean")], ignore_index=True)
+    table.attrs["segment_length"] = 10.0
+    modes = pd.DataFrame({"frequency": [NU, NU + 1 / PORB, NU - 1 / PORB],
+                          "amplitude": [A_MODE, ratio * A_MODE, 1.1 * ratio * A_MODE], "use": [True, False, False]})
+    candidates = ~modes["use"].to_numpy()
+    assert orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, True, True]
+    # the mode's own delays alone would not have kept them
+    alone = table[table["mode"] == "0"].copy()
+    alone.attrs["segment_length"] = 10.0
+    assert not orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, alone).any()
