@@ -48,6 +48,11 @@ PAIR_RATIO = (0.05, 0.8)
 PORB_D = (4.0, 1500.0)
 ASINI_S = (5.0, 300.0)
 THRESHOLDS = (3.5, 4.0, 4.5, 5.0, 5.5, 6.0, 7.0)
+#: Thresholds of the false-alarm probability against the star's own orbit-free curves (detect.null_fap).
+NULL_FAPS = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)
+#: Largest mass function [Msun] of a binary with a delta Scuti primary counted as physical (the draws
+#: of P and a1 sin i / c are independent and reach f(M) of hundreds of Msun at P < 10 d).
+FM_PHYSICAL = 5.0
 
 
 def _loguniform(rng, lo, hi):
@@ -144,6 +149,40 @@ def summary(table: pd.DataFrame, thresholds=THRESHOLDS) -> pd.DataFrame:
                          for x in thresholds])
 
 
+def mass_function(porb, asini):
+    """f(M) [Msun] of an orbit of period ``porb`` [d] and a1 sin i / c ``asini`` [s] (Kepler's third law)."""
+    return (np.asarray(asini, dtype=float) / 499.004784) ** 3 / (np.asarray(porb, dtype=float) / 365.25) ** 2
+
+
+def null_fap_summary(table: pd.DataFrame, thresholds=NULL_FAPS) -> pd.DataFrame:
+    """Singles flagged and binaries found against the null-FAP threshold (``detect.null_fap``).
+
+    A coherent detection counts at threshold ``x`` if its ``fap_null`` is
+    below ``x`` (or was not computed: fewer than three modes); curvature
+    and sign-blind detections count at every threshold.  Binaries are also
+    counted among the physical ones (f(M) <= ``FM_PHYSICAL``) and among
+    those with P >= 4 d and a1 sin i / c >= 20 s (the issue's completeness
+    goal).
+    """
+    def flagged(frame, x):
+        hit = frame["status"].isin(["binary", "long_period_candidate"])
+        by_peak = frame["detection_method"] == "coherent"
+        fap = frame["fap_null"].astype(float)
+        return (hit & (~by_peak | ~(fap >= x))) if len(frame) else pd.Series(dtype=bool)
+
+    singles, binaries = table[~table["binary"]], table[table["binary"]]
+    physical = mass_function(binaries["porb"], binaries["asini"]) <= FM_PHYSICAL
+    easy = (binaries["porb"] >= 4.0) & (binaries["asini"] >= 20.0)
+    rows = []
+    for x in thresholds:
+        s, b = flagged(singles, x), flagged(binaries, x)
+        rows.append({"null_fap": x, "singles_flagged": int(s.sum()), "n_singles": len(singles),
+                     "binaries_found": int(b.sum()), "n_binaries": len(binaries),
+                     "physical_found": int(b[physical].sum()), "n_physical": int(physical.sum()),
+                     "p4_a20_found": int(b[easy].sum()), "n_p4_a20": int(easy.sum())})
+    return pd.DataFrame(rows)
+
+
 def markdown_table(frame: pd.DataFrame) -> str:
     """A pipe table of ``frame`` (numbers to 4 significant digits)."""
     def cell(v):
@@ -227,10 +266,13 @@ def main(argv=None) -> int:
     meta = {"command": "benchmarks/calibrate_detection.py " + " ".join(sys.argv[1:] if argv is None else argv), "seed": args.seed,
             "singles": args.singles, "binaries": args.binaries, "wall_s": round(time.time() - start, 1),
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    by_fap = null_fap_summary(table)
     (out / "calibration_summary.md").write_text(
-        f"<!-- {json.dumps(meta)} -->\n\n" + markdown_table(summ) + "\n")
+        f"<!-- {json.dumps(meta)} -->\n\n" + markdown_table(summ) + "\n\nAgainst the null-FAP threshold "
+        f"(counts; physical: f(M) <= {FM_PHYSICAL:g} Msun):\n\n" + markdown_table(by_fap) + "\n")
     plot(table, out / "calibration.png", thr)
     print(summ.to_string(index=False))
+    print(by_fap.to_string(index=False))
     print(table["status"].value_counts().to_string())
     return 0
 
