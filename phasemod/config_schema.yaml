@@ -436,8 +436,8 @@ properties:
           A coherent time-delay peak is a detection only if its false-alarm probability against the star's
           own orbit-free curves (each mode's deviation from the other modes, combined with random signs: the
           star's red noise, beats and leakage, without the orbit) is below this; 0 switches the test off.
-          Calibrated on 400 realistic simulated single stars and 60 binaries (docs/detection.md); the real
-          KIC 9651065 (P = 272 d, S/N 19) has FAP 4e-3 (its modes see the orbit unequally), so not lower.
+          Calibrated on 400 realistic simulated single stars and 60 binaries (docs/detection.md): 4 singles
+          flagged at 1e-2, 2 at 1e-3 (with 3 binaries fewer).
       null_draws:
         type: integer
         minimum: 10

@@ -311,6 +311,9 @@ def classify(delays: pd.DataFrame, config=None, target: str = "", seed: int = 0,
             f"orbit-free noise (their S/N {against['snr_mean']:.1f} +- {against['snr_std']:.1f}; "
             f"FAP {against['fap']:.2g} >= {cfg.null_fap:g}){masked}"
         )
+        # two pulsators whose delays nearly cancel in the mean: the sign-blind search still decides
+        if cfg.sign_blind_fap > 0 and len(modes) >= 2:
+            _sign_blind(row, modes, delays, seg, cfg, spurious, mid, span, masked, deviations)
         return row
 
     if peak["snr"] >= cfg.snr_threshold:
@@ -418,5 +421,5 @@ def _sign_blind(row: dict, modes, delays, seg, cfg, spurious, mid, span, masked,
     row["reason"] = (
         f"sign-blind time-delay peak at P = {period:.4g} d (FAP {sb['fap']:.2g} over {sb['n_modes']} modes; "
         f"{sb['n_modes'] - n_minus} and {n_minus} modes in antiphase: two pulsating stars); "
-        f"coherent peak S/N {row['snr']:.1f} < {cfg.snr_threshold:g}{masked}"
+        f"coherent peak S/N {row['snr']:.1f}, not a detection{masked}"
     )
