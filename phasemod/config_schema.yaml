@@ -437,7 +437,7 @@ properties:
           own orbit-free curves (each mode's deviation from the other modes, combined with random signs: the
           star's red noise, beats and leakage, without the orbit) is below this; 0 switches the test off.
           Calibrated on 400 realistic simulated single stars and 60 binaries (docs/detection.md): 4 singles
-          flagged at 1e-2, 2 at 1e-3 (with 3 binaries fewer).
+          flagged at 1e-2, 2 at 1e-3 (2 binaries fewer); the real KIC 9651065 has 4e-3.
       null_draws:
         type: integer
         minimum: 10

@@ -184,41 +184,11 @@ def pairwise_white_scales(y_all: np.ndarray, e_all: np.ndarray, ok_all: np.ndarr
 _PASSES = 3
 
 
-def _response(y, m, me, design, err):
-    """A mode's response ``beta`` to the others' mean ``m`` (noise ``me`` [s]), regression dilution corrected.
-
-    Both are freed of ``design`` (offset, gradient) by weighted least squares
-    (weights ``1 / err^2``); ``beta = sum w y m / (sum w m^2 - sum w me^2)``,
-    the denominator without the part of ``m``'s variance that is its noise.
-    1 where the others' common signal is not significant (within 3 sigma of
-    their noise) or ``beta`` is within 3 sigma of 1; within [-3, 3].
-    """
-    w = 1.0 / err**2
-    normal = design.T @ (design * w[:, None])
-
-    def resid(v):
-        return v - design @ np.linalg.solve(normal, design.T @ (w * v))
-
-    ry, rm = resid(y), resid(m)
-    signal = float(np.sum(w * rm**2) - np.sum(w * me**2))
-    if signal <= 3.0 * np.sqrt(2.0 * np.sum((w * me**2) ** 2)):
-        return 1.0
-    beta = float(np.sum(w * ry * rm) / signal)
-    # its error from the scatter about the fit; a response within 3 sigma of 1 is taken as 1 (the modes
-    # agree: the orbit then cancels exactly, and a noisy beta would leak part of it back)
-    chi2 = float(np.sum(w * (ry - beta * rm) ** 2)) / max(y.size - design.shape[1] - 1, 1)
-    sigma = np.sqrt(max(chi2, 1.0) / signal)
-    return float(np.clip(beta, -3.0, 3.0)) if abs(beta - 1.0) > 3.0 * sigma else 1.0
-
-
-def _one_pass(names, x, y_all, e_all, ok_all, whiten_err, pair_scales=None, fit_response=False):
+def _one_pass(names, x, y_all, e_all, ok_all, whiten_err, pair_scales=None):
     """One estimate of every mode's white scale and excess (see :func:`mode_noise`).
 
     ``pair_scales`` (:func:`pairwise_white_scales`) are the white scales where
     finite; elsewhere the scale comes from the mode's deviation ``d_j`` (never below 1).
-    With ``fit_response`` the others' mean is subtracted scaled by the mode's
-    own response to it (:func:`_response`), so that an orbit the modes see
-    unequally (real modes agree to 10-40 per cent) cancels too.
 
     Returns the rows and the deviations ``d_j`` [s] (segments x modes, NaN where not measured).
     """
@@ -259,9 +229,7 @@ def _one_pass(names, x, y_all, e_all, ok_all, whiten_err, pair_scales=None, fit_
             m, me = np.nan_to_num(m[good]), np.nan_to_num(me[good])
             # the mean is subtracted as it is (beta = 1: a fitted scale would be diluted towards 0
             # by the mean's own noise, and leave part of the orbit in d_j); the vector is fitted
-            beta_m = _response(y[good], m, me, np.column_stack(base), eg) if fit_response else 1.0
-            candidates = [(np.column_stack(base), beta_m**2 * me**2, beta_m * m),
-                          (np.column_stack(base + [shape]), 1.0, 0.0)]
+            candidates = [(np.column_stack(base), me**2, m), (np.column_stack(base + [shape]), 1.0, 0.0)]
         best = None
         for design, noise_var, offset in candidates:
             target = y[good] - offset
@@ -379,7 +347,7 @@ def deviations_of(delays: pd.DataFrame) -> dict:
     names, t, x, y_all, e_all, ok_all = _matrices(delays)
     if len(names) < 2 or t.size < 6:
         return {}
-    rows, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0), fit_response=True)
+    rows, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
     return {"names": names, "time": t, "errors": e_all, "usable": ok_all, "rows": rows, "deviations": dev}
 
 

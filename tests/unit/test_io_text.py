@@ -257,8 +257,11 @@ def test_round_trip(lc, time_format, flux_type, sep, header, unicode_minus):
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "lc.txt"
         write_text_lightcurve(lc, path, time_format, flux_type, sep, header, unicode_minus=unicode_minus)
+        # BKJD times of 1325-1700 d could be TESS BTJD (issue 17): the reader is told the time scale,
+        # as a user must be
         back = read_lightcurve(
-            path, flux_type=None if header else flux_type, min_span_days=0, clip_sigma=None
+            path, flux_type=None if header else flux_type, min_span_days=0, clip_sigma=None,
+            time_format=time_format,
         )
     rec = back.attrs["provenance"]["inputs"][0]
     assert rec["time_format"] == time_format and rec["flux_type"] == flux_type
