@@ -34,13 +34,12 @@ import pandas as pd
 
 from scipy import stats
 
-from phasemod.constants import KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
+from phasemod.constants import DAY, KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
 from phasemod.photometry import spectrum
 from phasemod.photometry.cadence import KNOWN_CADENCES
 
 __all__ = ["modulation_at", "combination_beat_modes", "cadence_of", "beat_signature"]
 
-SECONDS_PER_DAY = 86400.0
 #: False-alarm probability of the pooled amplitude modulation of a beating triple's modes.
 _TRIPLE_ALPHA = 1.0e-3
 
@@ -101,7 +100,7 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
             continue
         t = group["time"].to_numpy(float)
         nu = float(group["frequency"].iloc[0])
-        to_rad = 2.0 * np.pi * nu / SECONDS_PER_DAY
+        to_rad = 2.0 * np.pi * nu / DAY
         phase, phase_err = group["tau"].to_numpy(float) * to_rad, group["tau_err"].to_numpy(float) * to_rad
         amp = group["amplitude"].to_numpy(float)
         rel = amp / np.median(amp) - 1.0

@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 
 from phasemod import detection, timedelays
-from phasemod.constants import KEPLER_LC_CADENCE
+from phasemod.constants import DAY as SECONDS_PER_DAY, KEPLER_LC_CADENCE
 
 SPLIT = 0.096  # c/d: a rotational splitting (P = 10.4 d)
 SEGMENT = 2.5  # d: short segments, which resolve that beat in time
-SECONDS_PER_DAY = 86400.0
 
 
 def sampling(span=600.0):
