@@ -25,7 +25,7 @@ from phasemod.detection.completeness import COMPLETENESS_COLUMNS
 from phasemod.detection.injection import INJECTION_COLUMNS
 from phasemod.detection.limits import LIMIT_COLUMNS
 from phasemod.survey import plots
-from phasemod.tables import METADATA_KEY, write_table
+from phasemod.tables import METADATA_KEY, read_table, stack_tables, write_table
 
 TARGET_COLUMNS = {
     "target": ("", "target id"),
@@ -188,26 +188,21 @@ def _concat(frames):
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"target": pd.Series(dtype=str)})
 
 
-def gather(tables: dict) -> dict:
-    """Stack batch tables into the survey catalogues.
+#: Catalogue name -> (batch table name, column metadata) of the catalogues that are batch tables stacked.
+STACKED = {
+    "frequencies": ("frequencies", FREQUENCY_COLUMNS),
+    "timedelays": ("timedelays", TIMEDELAY_COLUMNS),
+    "detection_limits": ("limits", LIMIT_COLUMNS),
+    "completeness": ("completeness", COMPLETENESS_COLUMNS),
+    "candidates": ("candidates", CANDIDATE_COLUMNS),
+    "injections": ("injections", INJECTION_COLUMNS),
+}
+#: Batch tables the ``targets`` catalogue is made from (one batch at a time by :func:`merge_batches`).
+TARGET_INPUTS = ("status", "stars", "frequencies", "info", "detections", "limits")
 
-    Parameters
-    ----------
-    tables : dict
-        Lists of per-batch DataFrames under ``status`` (the last stage's
-        status), ``frequencies``, ``timedelays``, ``info`` (time-delay
-        choices), ``detections``, ``limits``, ``completeness``.
 
-    Returns
-    -------
-    dict
-        ``{name: (DataFrame, column metadata)}`` for ``targets``,
-        ``frequencies``, ``timedelays``, ``detection_limits``,
-        ``completeness`` and ``candidates``.
-    """
-    stacked = {name: _concat(frames) for name, frames in tables.items()}
-    status, freqs, info = stacked["status"], stacked["frequencies"], stacked["info"]
-    detections, limits = stacked["detections"], stacked["limits"]
+def _target_rows(status, freqs, info, detections, limits) -> list:
+    """One ``targets`` row (a dict) per row of ``status``, from the tables of the same targets."""
     # one index per table, not a scan of every table for every target
     freq_rows, info_rows, det_rows, lim_rows = map(TargetRows, (freqs, info, detections, limits))
     rows = []
@@ -243,22 +238,75 @@ def gather(tables: dict) -> dict:
                 "m1": d.get("m1", np.nan),
             }
         )
+    return rows
+
+
+def _targets_table(rows: list, stars: pd.DataFrame) -> pd.DataFrame:
+    """The ``targets`` catalogue from :func:`_target_rows` and the stacked star tables."""
     star_columns = ["kic", "ra", "dec", "kepmag"]
-    stars = _concat(tables.get("stars", []))
     stars = stars.reindex(columns=["target"] + star_columns).drop_duplicates("target")
     targets = pd.DataFrame(rows, columns=[c for c in TARGET_COLUMNS if c not in star_columns])
     # a left join: every target of the status table, in its order, whether or not ingest found its star
     targets = targets.merge(stars, on="target", how="left", validate="one_to_one")
-    targets = targets.astype({"kic": "Int64", "ra": float, "dec": float, "kepmag": float})[list(TARGET_COLUMNS)]
-    return {
-        "targets": (targets, TARGET_COLUMNS),
-        "frequencies": (freqs, FREQUENCY_COLUMNS),
-        "timedelays": (stacked["timedelays"], TIMEDELAY_COLUMNS),
-        "detection_limits": (limits, LIMIT_COLUMNS),
-        "completeness": (stacked["completeness"], COMPLETENESS_COLUMNS),
-        "candidates": (stacked["candidates"], CANDIDATE_COLUMNS),
-        "injections": (stacked["injections"], INJECTION_COLUMNS),
-    }
+    return targets.astype({"kic": "Int64", "ra": float, "dec": float, "kepmag": float})[list(TARGET_COLUMNS)]
+
+
+def gather(tables: dict) -> dict:
+    """Stack batch tables into the survey catalogues, in memory (:func:`merge_batches` streams files).
+
+    Parameters
+    ----------
+    tables : dict
+        Lists of per-batch DataFrames under ``status`` (the last stage's
+        status), ``stars``, ``frequencies``, ``timedelays``, ``info``
+        (time-delay choices), ``detections``, ``limits``, ``completeness``,
+        ``candidates`` and ``injections``.
+
+    Returns
+    -------
+    dict
+        ``{name: (DataFrame, column metadata)}`` for ``targets``,
+        ``frequencies``, ``timedelays``, ``detection_limits``,
+        ``completeness``, ``candidates`` and ``injections``.
+    """
+    stacked = {name: _concat(frames) for name, frames in tables.items()}
+    rows = _target_rows(*(stacked[name] for name in ("status", "frequencies", "info", "detections", "limits")))
+    out = {"targets": (_targets_table(rows, _concat(tables.get("stars", []))), TARGET_COLUMNS)}
+    for name, (batch_name, columns) in STACKED.items():
+        out[name] = (stacked.get(batch_name, _concat([])), columns)
+    return out
+
+
+class _Staged:
+    """Temporary files beside their destinations, renamed into place only when every one is complete.
+
+    ``with _Staged() as temporary: write(temporary(final))``: on success each
+    temporary file is renamed onto its destination (each rename is atomic);
+    on any failure every temporary file is removed and nothing is replaced.
+    """
+
+    def __init__(self):
+        self.staged = []
+
+    def __call__(self, final) -> Path:
+        final = Path(final)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        # keep the suffix: matplotlib picks the format from it
+        tmp = final.with_name(f".{final.stem}.{os.getpid()}.new{final.suffix}")
+        self.staged.append((tmp, final))
+        return tmp
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        if kind is not None:
+            for tmp, _ in self.staged:
+                tmp.unlink(missing_ok=True)
+            return False
+        for tmp, final in self.staged:
+            os.replace(tmp, final)
+        return False
 
 
 def write_catalogues(tables: dict, paths: dict, provenance: dict, figure=None) -> None:
@@ -282,27 +330,54 @@ def write_catalogues(tables: dict, paths: dict, provenance: dict, figure=None) -
         Destination of :func:`phasemod.survey.plots.plot_survey_limits` of
         the ``detection_limits`` table (drawn even when it is empty).
     """
-    staged = []
-
-    def temporary(final):
-        final = Path(final)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        # keep the suffix: matplotlib picks the format from it
-        tmp = final.with_name(f".{final.stem}.{os.getpid()}.new{final.suffix}")
-        staged.append((tmp, final))
-        return tmp
-
-    try:
+    with _Staged() as temporary:
         for name, (frame, columns) in tables.items():
             write_table(frame, temporary(paths[name]), provenance, columns)
         if figure is not None:
             plots.plot_survey_limits(tables["detection_limits"][0], temporary(figure))
-    except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
-        raise
-    for tmp, final in staged:
-        os.replace(tmp, final)
+
+
+#: Columns of the detection limits that the survey-limits figure draws.
+FIGURE_COLUMNS = ["target", "porb", "m2_limit"]
+
+
+def merge_batches(batch_paths: dict, paths: dict, provenance: dict, figure=None) -> None:
+    """The survey catalogues from the batch files, one batch in memory at a time, all or nothing.
+
+    What ``write_catalogues(gather(tables))`` writes for the same batches,
+    but in memory that does not grow with the number of batches: the stacked
+    catalogues are streamed file by file (:func:`phasemod.tables.stack_tables`),
+    the ``targets`` rows are made batch by batch (a target's rows are all in
+    its own batch), and the figure reads back only the columns it draws.
+
+    Parameters
+    ----------
+    batch_paths : dict
+        ``{batch table name: [path per batch]}``, the lists in the same batch
+        order, for every name of :data:`TARGET_INPUTS` and of :data:`STACKED`.
+    paths : dict
+        ``{catalogue name: destination}`` for ``targets`` and every name of :data:`STACKED`.
+    provenance : dict
+        Stored in every table.
+    figure : path, optional
+        Destination of :func:`phasemod.survey.plots.plot_survey_limits`.
+    """
+    rows, stars = [], []
+    n_batches = len(batch_paths["status"])
+    for k in range(n_batches):
+        batch = {name: read_table(batch_paths[name][k]) for name in TARGET_INPUTS}
+        rows += _target_rows(*(batch[name] for name in ("status", "frequencies", "info", "detections", "limits")))
+        stars.append(batch["stars"])
+    targets = _targets_table(rows, _concat(stars))
+    with _Staged() as temporary:
+        write_table(targets, temporary(paths["targets"]), provenance, TARGET_COLUMNS)
+        staged = {}
+        for name, (batch_name, columns) in STACKED.items():
+            staged[name] = stack_tables(batch_paths[batch_name], temporary(paths[name]), provenance, columns)
+        if figure is not None:
+            present = pq.read_schema(staged["detection_limits"]).names
+            limits = pq.read_table(staged["detection_limits"], columns=[c for c in FIGURE_COLUMNS if c in present])
+            plots.plot_survey_limits(limits.to_pandas(), temporary(figure))
 
 
 def export_table(parquet_path, out_path, format=None):
