@@ -164,6 +164,10 @@ def write_table(df: pd.DataFrame, path, provenance: dict | None = None, columns:
     return path
 
 
+#: Rows gathered before :func:`stack_tables` writes a row group (memory stays that of ~this many rows).
+STACK_ROW_GROUP = 500_000
+
+
 def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
     """``table`` with the columns of ``schema``, in its order and types (missing columns null)."""
     arrays = [table[f.name].cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
@@ -227,8 +231,14 @@ def stack_tables(paths, path, provenance: dict | None = None, columns: dict | No
     os.close(fd)
     try:
         with pq.ParquetWriter(tmp, schema) as writer:
+            held = []  # a few inputs per row group: one small row group per batch compresses poorly
             for source in sources:
-                writer.write_table(_conform(pq.read_table(source), schema))
+                held.append(_conform(pq.read_table(source), schema))
+                if sum(len(t) for t in held) >= STACK_ROW_GROUP:
+                    writer.write_table(pa.concat_tables(held))
+                    held = []
+            if held:
+                writer.write_table(pa.concat_tables(held))
         as_if_created(tmp)
         os.replace(tmp, path)
     except BaseException:
