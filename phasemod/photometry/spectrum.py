@@ -50,6 +50,7 @@ __all__ = [
     "amplitude_at",
     "amplitude_spectrum",
     "dft",
+    "dft_columns",
     "fourier_grid",
     "frequency_grid",
     "noise_level",
@@ -463,6 +464,58 @@ def dft(time, values, freq, weights=None, t_ref=0.0):
         out[start : start + block] = np.cos(phase) @ wy - 1j * (np.sin(phase) @ wy)
     out = out.reshape(nu.shape)
     return out[()] if out.ndim == 0 else out
+
+
+def dft_columns(time, values, freq, weights) -> np.ndarray:
+    """:func:`dft` of several series on one set of time stamps at once (phase origin 0).
+
+    Column ``j`` of the result is ``dft(time[w_j > 0], values[w_j > 0, j], freq,
+    weights=weights[w_j > 0, j])``: each column has its own weights and its own
+    weighted mean subtracted, and a zero weight marks a point the series does
+    not have.  The cosines and sines of ``2 pi nu t`` are evaluated once for
+    all columns (one matrix product instead of a DFT per series), so the
+    numbers equal :func:`dft`'s to rounding (the sums are taken in another
+    order).
+
+    Parameters
+    ----------
+    time : array_like
+        Sample times [d], shape (N,).
+    values, weights : array_like
+        Shape (N, K): K series and their non-negative weights (0: no point).
+    freq : array_like
+        Frequencies [c/d], 1-d.
+
+    Returns
+    -------
+    numpy.ndarray
+        complex128, shape (len(freq), K).
+    """
+    func = "dft_columns"
+    t = _as_1d("time", time, func)
+    y = np.asarray(values, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if y.ndim != 2 or y.shape != w.shape or y.shape[0] != t.size:
+        raise ValueError(f"{func}: values and weights must both have shape ({t.size}, K), got {y.shape} and {w.shape}")
+    if not (np.isfinite(w).all() and (w >= 0).all()):
+        raise ValueError(f"{func}: weights must be finite and non-negative")
+    nu = np.atleast_1d(np.asarray(freq, dtype=np.float64))
+    coeff = np.zeros(y.shape)
+    for j in range(y.shape[1]):
+        keep = w[:, j] > 0
+        if keep.sum() < 2:
+            raise ValueError(f"{func}: column {j} has fewer than 2 points with positive weight")
+        yj, wj = y[keep, j], w[keep, j]
+        if not np.isfinite(yj).all():
+            raise ValueError(f"{func}: column {j} has NaN or infinite values where its weight is positive")
+        yj = yj - np.sum(wj * yj) / np.sum(wj)
+        coeff[keep, j] = (2.0 / wj.sum()) * wj * yj
+    out = np.empty((nu.size, y.shape[1]), dtype=np.complex128)
+    block = max(1, _DFT_BLOCK // max(t.size, 1))
+    for start in range(0, nu.size, block):
+        phase = 2.0 * np.pi * _reduce(np.outer(nu[start : start + block], t))
+        out[start : start + block] = np.cos(phase) @ coeff - 1j * (np.sin(phase) @ coeff)
+    return out
 
 
 def amplitude_at(time, values, freq, weights=None):

@@ -20,7 +20,7 @@ from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.photometry.cadence import snap_cadence
 from phasemod.photometry.frequencies import sinusoids
 from phasemod.timedelays.periodicity import dominant_period
-from phasemod.timedelays.segments import measure_time_delays
+from phasemod.timedelays.segments import SEGMENT_BLOCK_ROWS, measure_time_delays
 
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 TIMEDELAYS = defaults("timedelays")
@@ -144,7 +144,7 @@ def adaptive_time_delays(
     time, flux, freqs, t_ref, reference_phases, segment_length=TIMEDELAYS["segment_length"],
     min_coverage=TIMEDELAYS["min_coverage"], min_segments=TIMEDELAYS["min_segments"],
     auto_segment=TIMEDELAYS["auto_segment"], snr_min=TIMEDELAYS["auto_segment_snr"], floor=1.0, amplitudes=None,
-    short_eta=0.25, partners=None, min_partner_ratio=TIMEDELAYS["partner_min_ratio"],
+    short_eta=0.25, partners=None, min_partner_ratio=TIMEDELAYS["partner_min_ratio"], columns=None,
 ):
     """Time delays with the segment length adapted to the orbit they show.
 
@@ -189,6 +189,13 @@ def adaptive_time_delays(
         its own phase modulation beating in the mode's phases and bias the
         delays low.  The other picks are subtracted at their global amplitude
         and phase.
+    columns : dict, optional
+        Cache of the cosines and sines of the fitted frequencies on ``time``
+        (:func:`~phasemod.timedelays.segments.trig_columns`), kept between the
+        segment lengths tried and between calls on the same ``time`` and
+        ``t_ref``; by default a new one for light curves of at most
+        :data:`~phasemod.timedelays.segments.SEGMENT_BLOCK_ROWS` points (none
+        for longer ones, whose columns would not fit that bound).
 
     Returns
     -------
@@ -204,6 +211,7 @@ def adaptive_time_delays(
 
     amps = np.ones(freqs.size) if amplitudes is None else np.asarray(amplitudes, dtype=float)
     others = partners if partners is not None and len(partners) else None
+    cache = columns if columns is not None else ({} if np.size(time) <= SEGMENT_BLOCK_ROWS else None)
 
     def measure(length, subset=None):
         subset = np.arange(freqs.size) if subset is None else np.asarray(subset)
@@ -222,7 +230,7 @@ def adaptive_time_delays(
         f = flux - sinusoids(time, sub_f, sub_a, sub_p, t_ref) if sub_f.size else flux
         table = measure_time_delays(
             time, f, freqs[subset], segment_length=length, min_coverage=min_coverage, t_ref=t_ref,
-            reference_phases=reference_phases[subset], extra_freqs=extra,
+            reference_phases=reference_phases[subset], extra_freqs=extra, columns=cache,
         )
         table.attrs["partners_fitted"] = [float(x) for x in extra]
         if rest.size:

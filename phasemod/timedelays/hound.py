@@ -17,6 +17,7 @@ from phasemod.constants import DAY
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.photometry.frequencies import extract_frequencies, phase_modulation_sidelobes
 from phasemod.timedelays import adaptive_time_delays, apply_noise_model, fitted_partners, remove_beat_signals
+from phasemod.timedelays.segments import SEGMENT_BLOCK_ROWS
 
 __all__ = ["NoModes", "find_modes", "partners_and_sidelobes", "harmonic_amplitudes", "orbit_sidelobes", "neighbours", "delay_curve",
            "modulated_sinusoids",
@@ -354,11 +355,14 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
         return remove_beat_signals(delays, modes.reset_index(drop=True), sidelobes=sidelobes)
 
     subtract = unused & ~sidelobe
+    # the modes' cosines and sines on these time stamps, shared by both passes and every segment length
+    columns = {} if time.size <= SEGMENT_BLOCK_ROWS else None
     f_used, a_used, p_used = (used[c].to_numpy(float) for c in ("frequency", "amplitude", "phase"))
     delays, info = adaptive_time_delays(
         time, flux, f_used, t_ref, p_used, segment_length=seg, min_coverage=opts["min_coverage"],
         min_segments=opts["min_segments"], auto_segment=opts["auto_segment"], snr_min=opts["auto_segment_snr"],
         amplitudes=a_used, partners=modes[subtract][["frequency", "amplitude", "phase"]], min_partner_ratio=ratio,
+        columns=columns,
     )
     left_out = [int(k) for k in info["modes_left_out"]]
     info["modes_left_out"] = [float(f_used[k]) for k in left_out]
@@ -389,7 +393,7 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
                 time, light, f_used[kept], t_ref, p_used[kept], segment_length=length,
                 min_coverage=opts["min_coverage"], min_segments=opts["min_segments"], auto_segment=False,
                 amplitudes=a_used[kept], partners=modes[subtract & ~rescued & ~modulated][["frequency", "amplitude", "phase"]],
-                min_partner_ratio=ratio,
+                min_partner_ratio=ratio, columns=columns,
             )
             labels = {str(j): str(k) for j, k in enumerate(kept)}
             second["mode"] = second["mode"].map(lambda m: labels.get(m, m))

@@ -38,7 +38,7 @@ from phasemod.constants import DAY, KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD
 from phasemod.photometry import spectrum
 from phasemod.photometry.cadence import KNOWN_CADENCES
 
-__all__ = ["modulation_at", "combination_beat_modes", "cadence_of", "beat_signature"]
+__all__ = ["ModeSeries", "mode_series", "modulation_at", "combination_beat_modes", "cadence_of", "beat_signature"]
 
 #: False-alarm probability of the pooled amplitude modulation of a beating triple's modes.
 _TRIPLE_ALPHA = 1.0e-3
@@ -58,7 +58,49 @@ def _sinusoid_fit(t, y, sigma, frequency):
     return coef[2:], np.linalg.inv(normal)[2:, 2:] * red
 
 
-def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float = 10.0) -> pd.DataFrame:
+class ModeSeries:
+    """The per-mode series of a delay table that :func:`modulation_at` needs, taken out once.
+
+    :func:`modulation_at` and :func:`beat_signature` are called at several
+    candidate frequencies of one table (:func:`phasemod.timedelays.periodicity.dominant_period`);
+    what does not depend on the frequency (each mode's phases, weights and
+    detrended relative amplitudes, the span and cadence of the table) is
+    computed here once, with the same arithmetic.
+    """
+
+    def __init__(self, delays: pd.DataFrame):
+        self.valid = "amplitude" in delays.columns and "mode" in delays.columns
+        self.modes = []
+        if not self.valid:
+            return
+        per_mode = delays[delays["mode"].astype(str) != "mean"]
+        for name, group in per_mode.groupby(per_mode["mode"].astype(str), sort=True):
+            group = group[np.isfinite(group["tau"]) & np.isfinite(group["tau_err"]) & (group["tau_err"] > 0)
+                          & np.isfinite(group["amplitude"]) & (group["amplitude"] > 0)]
+            if len(group) < 8:
+                continue
+            t = group["time"].to_numpy(float)
+            nu = float(group["frequency"].iloc[0])
+            to_rad = 2.0 * np.pi * nu / DAY
+            phase, phase_err = group["tau"].to_numpy(float) * to_rad, group["tau_err"].to_numpy(float) * to_rad
+            amp = group["amplitude"].to_numpy(float)
+            rel = amp / np.median(amp) - 1.0
+            # the amplitudes weighted like the phases (white noise moves both alike, in radians and as a fraction)
+            w = 1.0 / phase_err**2
+            span = float(np.ptp(t))
+            rel = rel - np.polyval(np.polyfit(t - t.mean(), rel, 1, w=np.sqrt(w)), t - t.mean())
+            self.modes.append((name, nu, t, phase, phase_err, w, rel, span))
+        self.span = float(np.ptp(per_mode["time"])) if len(per_mode) else 0.0
+        self.cadence = cadence_of(delays)
+
+
+def mode_series(delays: pd.DataFrame) -> ModeSeries:
+    """:class:`ModeSeries` of a delay table, to pass to :func:`modulation_at` and :func:`beat_signature`."""
+    return ModeSeries(delays)
+
+
+def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float = 10.0,
+                  series: ModeSeries | None = None) -> pd.DataFrame:
     """Each mode's phase and amplitude modulation at ``frequency`` [c/d].
 
     Parameters
@@ -74,6 +116,9 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
         Half-width, in resolution elements 1 / span, of the window around
         ``frequency`` whose mean amplitude is the amplitude modulation's
         local noise (the innermost 2 elements left out).
+    series : ModeSeries, optional
+        :func:`mode_series` of ``delays``, when it was taken out already
+        (several frequencies of one table).
 
     Returns
     -------
@@ -89,26 +134,12 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
         per-mode rows of 8 segments or more.
     """
     columns = ["mode", "nu", "pm", "pm_err", "pm_snr2", "am", "am_snr"]
-    if "amplitude" not in delays.columns or "mode" not in delays.columns:
+    series = ModeSeries(delays) if series is None else series
+    if not series.valid:
         return pd.DataFrame(columns=columns)
     rows = []
-    per_mode = delays[delays["mode"].astype(str) != "mean"]
-    for name, group in per_mode.groupby(per_mode["mode"].astype(str), sort=True):
-        group = group[np.isfinite(group["tau"]) & np.isfinite(group["tau_err"]) & (group["tau_err"] > 0)
-                      & np.isfinite(group["amplitude"]) & (group["amplitude"] > 0)]
-        if len(group) < 8:
-            continue
-        t = group["time"].to_numpy(float)
-        nu = float(group["frequency"].iloc[0])
-        to_rad = 2.0 * np.pi * nu / DAY
-        phase, phase_err = group["tau"].to_numpy(float) * to_rad, group["tau_err"].to_numpy(float) * to_rad
-        amp = group["amplitude"].to_numpy(float)
-        rel = amp / np.median(amp) - 1.0
+    for name, nu, t, phase, phase_err, w, rel, span in series.modes:
         cp, cov_p = _sinusoid_fit(t, phase, phase_err, frequency)
-        # the amplitudes weighted like the phases (white noise moves both alike, in radians and as a fraction)
-        w = 1.0 / phase_err**2
-        span = float(np.ptp(t))
-        rel = rel - np.polyval(np.polyfit(t - t.mean(), rel, 1, w=np.sqrt(w)), t - t.mean())
         offsets = np.arange(-window_cycles, window_cycles + 0.1, 0.5) / span
         near = frequency + offsets[(np.abs(offsets) >= 2.0 / span) & (frequency + offsets > 0.5 / span)]
         am = spectrum.amplitude_at(t, rel, frequency, weights=w)
@@ -184,7 +215,8 @@ def cadence_of(delays: pd.DataFrame) -> float | None:
     return float(KNOWN_CADENCES[int(np.argmin(ratios))]) if ratios.min() < np.log(1.1) else None
 
 
-def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4.0, am_ratio_min: float = 0.5) -> dict:
+def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4.0, am_ratio_min: float = 0.5,
+                   series: ModeSeries | None = None) -> dict:
     """How much of the phase modulation at ``frequency`` [c/d] is a beat's.
 
     A mode is *beat-like* at ``frequency`` when its amplitude modulation is
@@ -211,14 +243,16 @@ def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4
         modes, 0-1; NaN without segment amplitudes), ``n_modes``,
         ``beat_modes`` (their names), ``combination_modes`` (the names of
         those in a beating triple whose amplitudes swing with it), ``table`` (:func:`modulation_at`'s).
+
+    ``series``: :func:`mode_series` of ``delays`` where it was taken out already.
     """
-    table = modulation_at(delays, frequency)
+    series = ModeSeries(delays) if series is None else series
+    table = modulation_at(delays, frequency, series=series)
     if table.empty or not np.isfinite(table["pm_snr2"]).any() or table["pm_snr2"].sum() <= 0:
         return {"fraction": np.nan, "n_modes": int(len(table)), "beat_modes": [], "combination_modes": [],
                 "table": table}
-    per_mode = delays[delays["mode"].astype(str) != "mean"]
-    span = float(np.ptp(per_mode["time"])) if len(per_mode) else 0.0
-    triples = combination_beat_modes(table["nu"].to_numpy(), frequency, 1.5 / span, cadence_of(delays)) if span > 0 else []
+    span = series.span
+    triples = combination_beat_modes(table["nu"].to_numpy(), frequency, 1.5 / span, series.cadence) if span > 0 else []
     in_triple = np.zeros(len(table), bool)
     w = 1.0 / table["pm_err"].to_numpy() ** 2
     for triple in triples:

@@ -16,19 +16,94 @@ import numpy as np
 import pandas as pd
 
 from phasemod.photometry import spectrum
-from phasemod.timedelays.modulation import beat_signature
+from phasemod.timedelays.modulation import beat_signature, mode_series
 from phasemod.timedelays.segments import weighted_mean_delay
 
 __all__ = ["shared_by_modes", "incoherent_spectrum", "dominant_period"]
 
 
+class _Curves:
+    """The per-mode delays of one table as arrays, taken out once.
+
+    The weighted-mean curve with every mode, or without one
+    (:func:`shared_by_modes` leaves out each in turn, at every candidate
+    peak), comes from one (segment time x mode) matrix instead of a pivot of
+    the table per call; the columns are the modes in sorted order, as the
+    pivot had them, so the weighted sums are the same.
+    """
+
+    def __init__(self, delays: pd.DataFrame):
+        rows = delays[delays["mode"] != "mean"]
+        mode = rows["mode"].to_numpy()
+        time = rows["time"].to_numpy(float)
+        self.names = [m for m in pd.unique(delays["mode"]) if m != "mean"]  # order of first appearance
+        columns = sorted(set(self.names))  # the pivot's column order
+        self.column = {name: k for k, name in enumerate(columns)}
+        self.times, row = np.unique(time, return_inverse=True)
+        col = np.array([self.column[m] for m in mode], dtype=int)
+        self.tau = np.full((self.times.size, len(columns)), np.nan)
+        self.err = np.full((self.times.size, len(columns)), np.nan)
+        self.present = np.zeros((self.times.size, len(columns)), bool)
+        self.present[row, col] = True
+        self.tau[row, col] = rows["tau"].to_numpy(float)
+        self.err[row, col] = rows["tau_err"].to_numpy(float)
+        # each mode's own rows, in table order (as delays[delays["mode"] == name] gives them)
+        self.rows = {name: np.flatnonzero(mode == name) for name in self.names}
+        self.mode_t = {name: time[i] for name, i in self.rows.items()}
+        tau_all, err_all = rows["tau"].to_numpy(float), rows["tau_err"].to_numpy(float)
+        self.mode_tau = {name: tau_all[i] for name, i in self.rows.items()}
+        self.mode_err = {name: err_all[i] for name, i in self.rows.items()}
+
+    def mean_curve(self, exclude=None):
+        """Times, weighted-mean delays and errors of the modes but ``exclude`` (as a pivot of the table)."""
+        if exclude is not None and exclude in self.column:
+            keep = np.array([k != self.column[exclude] for k in range(self.tau.shape[1])])
+            tau, err = self.tau[:, keep], self.err[:, keep]
+            present = self.present[:, keep].any(axis=1)  # the pivot's index: times some other mode has
+            tau, err, times = tau[present], err[present], self.times[present]
+        else:
+            tau, err, times = self.tau, self.err, self.times
+        m, e = weighted_mean_delay(tau, err, axis=1)
+        good = np.isfinite(m) & np.isfinite(e)
+        return times[good], m[good], e[good]
+
+    def mode_amplitudes(self, name, freqs) -> np.ndarray:
+        """Amplitude spectrum [s] of one mode's delays at ``freqs`` [c/d] (direct sums)."""
+        return np.atleast_1d(spectrum.amplitude_at(self.mode_t[name], self.mode_tau[name], np.asarray(freqs),
+                                                   weights=1 / self.mode_err[name] ** 2))
+
+    def all_mode_amplitudes(self, freqs) -> dict:
+        """:meth:`mode_amplitudes` of every mode at ``freqs``, with one set of cosines for all modes."""
+        weights = np.zeros(self.tau.shape)
+        values = np.zeros(self.tau.shape)
+        for name in self.names:
+            k = self.column[name]
+            ok = np.isfinite(self.tau[:, k])
+            values[ok, k] = self.tau[ok, k]
+            weights[ok, k] = 1 / self.err[ok, k] ** 2
+        z = np.abs(spectrum.dft_columns(self.times, values, np.asarray(freqs), weights))
+        return {name: z[:, self.column[name]] for name in self.names}
+
+
 def _mean_curve(delays, exclude=None):
-    modes = delays[(delays["mode"] != "mean") & (delays["mode"] != exclude)]
-    tau = modes.pivot(index="time", columns="mode", values="tau")
-    err = modes.pivot(index="time", columns="mode", values="tau_err")
-    m, e = weighted_mean_delay(tau.to_numpy(), err.to_numpy(), axis=1)
-    good = np.isfinite(m) & np.isfinite(e)
-    return tau.index.to_numpy()[good], m[good], e[good]
+    return _Curves(delays).mean_curve(exclude)
+
+
+def _shared(curves: _Curves, freq: float, mode_noise: dict | None = None) -> float:
+    names = curves.names
+    if len(names) < 2:
+        return 1.0
+    if mode_noise is not None:
+        z2 = {name: (curves.mode_amplitudes(name, [freq])[0] / mode_noise[name]) ** 2 for name in names}
+        full = np.sqrt(np.mean(list(z2.values())))
+        return float(min(np.sqrt(np.mean([v for k, v in z2.items() if k != name])) / full for name in names))
+    t, m, e = curves.mean_curve()
+    full = spectrum.amplitude_at(t, m, freq, weights=1 / e**2)
+    ratios = []
+    for name in names:
+        t, m, e = curves.mean_curve(exclude=name)
+        ratios.append(spectrum.amplitude_at(t, m, freq, weights=1 / e**2) / full if t.size > 2 else 0.0)
+    return float(min(ratios))
 
 
 def shared_by_modes(delays: pd.DataFrame, freq: float, mode_noise: dict | None = None) -> float:
@@ -43,27 +118,23 @@ def shared_by_modes(delays: pd.DataFrame, freq: float, mode_noise: dict | None =
     the sign-blind combination is compared instead (two pulsators, whose
     modes move in antiphase and whose weighted mean can cancel).
     """
-    names = [m for m in delays["mode"].unique() if m != "mean"]
-    if len(names) < 2:
-        return 1.0
-    if mode_noise is not None:
-        z2 = {name: (_mode_amplitudes(delays, name, [freq])[0] / mode_noise[name]) ** 2 for name in names}
-        full = np.sqrt(np.mean(list(z2.values())))
-        return float(min(np.sqrt(np.mean([v for k, v in z2.items() if k != name])) / full for name in names))
-    t, m, e = _mean_curve(delays)
-    full = spectrum.amplitude_at(t, m, freq, weights=1 / e**2)
-    ratios = []
-    for name in names:
-        t, m, e = _mean_curve(delays, exclude=name)
-        ratios.append(spectrum.amplitude_at(t, m, freq, weights=1 / e**2) / full if t.size > 2 else 0.0)
-    return float(min(ratios))
+    return _shared(_Curves(delays), freq, mode_noise)
 
 
 def _mode_amplitudes(delays: pd.DataFrame, name: str, freqs) -> np.ndarray:
     """Amplitude spectrum [s] of one mode's delays at ``freqs`` [c/d] (direct sums: a few thousand at most)."""
-    rows = delays[delays["mode"] == name]
-    return np.atleast_1d(spectrum.amplitude_at(rows["time"].to_numpy(), rows["tau"].to_numpy(), np.asarray(freqs),
-                                               weights=1 / rows["tau_err"].to_numpy() ** 2))
+    return _Curves(delays).mode_amplitudes(name, freqs)
+
+
+def _incoherent(curves: _Curves, fmin: float, fmax: float, oversample: int = 10):
+    grid = spectrum.frequency_grid(curves.mean_curve()[0], fmin, fmax, oversample=oversample)
+    power, noise = np.zeros(grid.size), {}
+    amps = curves.all_mode_amplitudes(grid) if curves.names else {}
+    for name in curves.names:
+        amp = amps[name]
+        noise[name] = float(np.mean(amp))
+        power += (amp / noise[name]) ** 2
+    return grid, np.sqrt(power / max(len(curves.names), 1)), noise
 
 
 def incoherent_spectrum(delays: pd.DataFrame, fmin: float, fmax: float, oversample: int = 10):
@@ -84,14 +155,7 @@ def incoherent_spectrum(delays: pd.DataFrame, fmin: float, fmax: float, oversamp
     mode_noise : dict
         Each mode's mean amplitude [s] over the range (for :func:`shared_by_modes`).
     """
-    names = [m for m in pd.unique(delays["mode"]) if m != "mean"]
-    grid = spectrum.frequency_grid(_mean_curve(delays)[0], fmin, fmax, oversample=oversample)
-    power, noise = np.zeros(grid.size), {}
-    for name in names:
-        amp = _mode_amplitudes(delays, name, grid)
-        noise[name] = float(np.mean(amp))
-        power += (amp / noise[name]) ** 2
-    return grid, np.sqrt(power / max(len(names), 1)), noise
+    return _incoherent(_Curves(delays), fmin, fmax, oversample)
 
 
 def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n_peaks=5, min_shared=0.5,
@@ -130,7 +194,9 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
         of the weighted-mean or of the sign-blind spectrum, whichever won;
         0 if no peak is shared.
     """
-    t, tau, err = _mean_curve(delays)
+    curves = _Curves(delays)
+    series = mode_series(delays) if beat_fraction > 0 else None
+    t, tau, err = curves.mean_curve()
     span = t[-1] - t[0]
     seg = delays.attrs.get("segment_length", 10.0)
     pmin = 2.0 * seg if pmin is None else pmin
@@ -139,18 +205,18 @@ def dominant_period(delays: pd.DataFrame, pmin=None, pmax=None, oversample=10, n
     noise = np.mean(amp)
     best = (np.nan, 0.0, 0.0)
     def beat(freq):
-        return beat_fraction > 0 and beat_signature(delays, freq)["fraction"] >= beat_fraction
+        return beat_fraction > 0 and beat_signature(delays, freq, series=series)["fraction"] >= beat_fraction
 
     for k in _highest_maxima(amp, n_peaks):
-        if shared_by_modes(delays, grid[k]) >= min_shared and not beat(grid[k]):
+        if _shared(curves, grid[k]) >= min_shared and not beat(grid[k]):
             best = (1.0 / grid[k], float(amp[k]), float(amp[k] / noise))
             break
     if not incoherent or delays.loc[delays["mode"] != "mean", "mode"].nunique() < 2:
         return best
     # two pulsators: modes in antiphase can cancel in the mean, not in the sign-blind combination
-    grid, z, mode_noise = incoherent_spectrum(delays, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
+    grid, z, mode_noise = _incoherent(curves, 1.0 / pmax, 1.0 / pmin, oversample=oversample)
     for k in _highest_maxima(z, n_peaks):
-        if shared_by_modes(delays, grid[k], mode_noise=mode_noise) >= min_shared and not beat(grid[k]):
+        if _shared(curves, grid[k], mode_noise=mode_noise) >= min_shared and not beat(grid[k]):
             if z[k] / np.mean(z) > best[2]:
                 best = (1.0 / grid[k], float(spectrum.amplitude_at(t, tau, grid[k], weights=1 / err**2)),
                         float(z[k] / np.mean(z)))

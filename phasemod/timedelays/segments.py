@@ -35,6 +35,8 @@ __all__ = [
     "weighted_mean_delay",
     "recompute_mean_delays",
     "measure_time_delays",
+    "trig_columns",
+    "fit_segments",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -143,6 +145,138 @@ def fit_phases(time, flux, freqs, t_ref):
     return amp, phase, amp_err, phase_err
 
 
+#: Points of the light curve whose segment fits are done at once (stacked, padded to the longest
+#: segment): bounds the memory of :func:`fit_segments` whatever the length of the light curve.
+SEGMENT_BLOCK_ROWS = 131_072
+
+#: Largest condition number of a segment's normal matrix ``D^T D`` solved directly.  Its
+#: solution then differs from the SVD least squares of :func:`fit_phases` by at most about
+#: ``1e6 x 2.2e-16`` relative (a few 1e-10 rad); a segment above it (nearly degenerate columns)
+#: is fitted by :func:`fit_phases` itself, so that its rank test decides as it always did.
+MAX_NORMAL_CONDITION = 1.0e6
+
+
+def trig_columns(time, freqs, t_ref, cache=None):
+    """cos and sin of ``2 pi nu (t - t_ref)`` at every time for each frequency: two (N, m) arrays.
+
+    ``cache`` (a dict) keeps each frequency's columns for later calls on the
+    same ``time`` and ``t_ref`` (the segment lengths tried for one star).
+    The numbers are those :func:`fit_phases` computes on any slice of ``time``.
+    """
+    time = np.asarray(time, dtype=float)
+    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    todo = [f for f in dict.fromkeys(freqs.tolist()) if cache is None or f not in cache]
+    new = {}
+    if todo:
+        arg = TWO_PI * np.multiply.outer(time - t_ref, np.array(todo))
+        cos, sin = np.cos(arg), np.sin(arg)
+        new = {f: (cos[:, k], sin[:, k]) for k, f in enumerate(todo)}
+        if cache is not None:
+            cache.update(new)
+    source = new if cache is None else cache
+    cos = np.empty((time.size, freqs.size))
+    sin = np.empty((time.size, freqs.size))
+    for k, f in enumerate(freqs.tolist()):
+        cos[:, k], sin[:, k] = source[f]
+    return cos, sin
+
+
+def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
+    """:func:`fit_phases` of every segment at once: amplitudes, phases and phase errors, (n_seg, m) each.
+
+    The segments are stacked (padded with zero rows to the longest, which
+    change no sum) and each one's least squares is solved through its normal
+    equations, all segments together: the design ``D`` holds the cosines and
+    sines of the frequencies and a constant, exactly as in :func:`fit_phases`,
+    and the covariance is ``(D^T D)^-1`` times the residual variance, the same
+    formula.  Only the solver differs (normal equations instead of an SVD),
+    so the numbers agree to rounding: the normal matrix of resolved modes is
+    well conditioned (any segment whose ``D^T D`` has a condition number above
+    :data:`MAX_NORMAL_CONDITION` is fitted by :func:`fit_phases` itself).
+    A segment :func:`fit_phases` cannot fit (rank-deficient, or no more
+    points than parameters) is a row of NaN.
+
+    Parameters
+    ----------
+    time, flux : numpy.ndarray
+        The whole light curve [d], [mmag].
+    segments : list of Segment
+        The segments (:func:`make_segments`).
+    freqs : array_like
+        Frequencies [c/d] fitted in every segment.
+    t_ref : float
+        Phase reference time [d].
+    columns : tuple of numpy.ndarray, optional
+        ``trig_columns(time, freqs, t_ref)`` if already computed.
+
+    Returns
+    -------
+    amp, phase, phase_err : numpy.ndarray
+        Shape (len(segments), len(freqs)).
+    """
+    time = np.asarray(time, dtype=float)
+    flux = np.asarray(flux, dtype=float)
+    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    m, n_seg = freqs.size, len(segments)
+    n_par = 2 * m + 1
+    amp, phase, phase_err = (np.full((n_seg, m), np.nan) for _ in range(3))
+    if n_seg == 0:
+        return amp, phase, phase_err
+    first = np.array([s.first for s in segments])
+    count = np.array([s.n_points for s in segments])
+    fit = np.flatnonzero(count > n_par)  # fit_phases refuses the others (no more points than parameters)
+    chunks, start = [], 0
+    while start < fit.size:  # consecutive segments of at most SEGMENT_BLOCK_ROWS padded rows
+        stop, longest = start + 1, count[fit[start]]
+        while stop < fit.size and max(longest, count[fit[stop]]) * (stop + 1 - start) <= SEGMENT_BLOCK_ROWS:
+            longest = max(longest, count[fit[stop]])
+            stop += 1
+        chunks.append(fit[start:stop])
+        start = stop
+    for rows in chunks:
+        width = int(count[rows].max())
+        offset = np.arange(width)
+        valid = offset < count[rows, None]
+        index = np.where(valid, first[rows, None] + offset, first[rows, None])
+        if columns is not None:
+            cos, sin = columns[0][index], columns[1][index]
+        else:
+            arg = TWO_PI * ((time[index] - t_ref)[..., None] * freqs)
+            cos, sin = np.cos(arg), np.sin(arg)
+        design = np.empty((rows.size, width, n_par))
+        design[..., :m], design[..., m : 2 * m], design[..., -1] = cos, sin, 1.0
+        design[~valid] = 0.0
+        y = np.where(valid, flux[index], 0.0)
+        dt = np.swapaxes(design, 1, 2)
+        normal = dt @ design
+        rhs = (dt @ y[..., None])[..., 0]
+        eig = np.linalg.eigvalsh(normal)
+        direct = eig[:, 0] > eig[:, -1] / MAX_NORMAL_CONDITION
+        if direct.any():
+            g, d = normal[direct], design[direct]
+            inv = np.linalg.inv(g)
+            coef = np.linalg.solve(g, rhs[direct][..., None])[..., 0]
+            resid = y[direct] - (d @ coef[..., None])[..., 0]
+            n = count[rows][direct]
+            sigma2 = np.einsum("ij,ij->i", resid, resid) / (n - n_par)
+            cov = inv * sigma2[:, None, None]
+            a, b = coef[:, :m], coef[:, m : 2 * m]
+            diag = np.diagonal(cov, axis1=1, axis2=2)
+            var_a, var_b = diag[:, :m], diag[:, m : 2 * m]
+            cov_ab = cov[:, np.arange(m), m + np.arange(m)]
+            k = rows[direct]
+            amp[k] = np.hypot(a, b)
+            phase[k] = np.arctan2(-b, a)
+            phase_err[k] = np.sqrt((b * b * var_a + a * a * var_b - 2 * a * b * cov_ab) / amp[k] ** 4)
+        for k in rows[~direct]:  # nearly degenerate: the SVD fit and its rank test
+            sl = slice(segments[k].first, segments[k].first + segments[k].n_points)
+            try:
+                amp[k], phase[k], _, phase_err[k] = fit_phases(time[sl], flux[sl], freqs, t_ref)
+            except np.linalg.LinAlgError:
+                continue
+    return amp, phase, phase_err
+
+
 def wrap_phase(phase):
     """Wrap angles [rad] to (-pi, pi]."""
     return np.pi - np.mod(np.pi - np.asarray(phase, dtype=float), TWO_PI)
@@ -176,7 +310,7 @@ def recompute_mean_delays(delays: pd.DataFrame) -> pd.DataFrame:
 
 def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_length"],
                         min_coverage=TIMEDELAYS["min_coverage"], t_ref=None, reference_phases=None,
-                        extra_freqs=()):
+                        extra_freqs=(), columns=None):
     """Per-mode and weighted-mean time delays of a light curve.
 
     Parameters
@@ -200,6 +334,11 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
         reported: unresolved partners of the modes, whose own phases follow
         the orbit too, so that they neither leak into the modes' phases nor
         must be subtracted with a fixed phase.
+    columns : dict, optional
+        A cache of the frequencies' cosines and sines on ``time``
+        (:func:`trig_columns`), shared by calls on the same time stamps and
+        ``t_ref`` (the segment lengths tried for one star); None computes
+        them segment by segment.
 
     Returns
     -------
@@ -216,24 +355,20 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
     t_ref = 0.5 * (time[0] + time[-1]) if t_ref is None else float(t_ref)
     if reference_phases is None:
         _, reference_phases, _, _ = fit_phases(time, flux, freqs, t_ref)
+    reference_phases = np.asarray(reference_phases, dtype=float)
     segments = make_segments(time, segment_length, min_coverage)
     if not segments:
         raise ValueError("no segment has enough data for time delays")
     n_seg, m = len(segments), freqs.size
     extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
     fitted = np.concatenate([freqs, extra])
-    dphi = np.full((n_seg, m), np.nan)
-    dphi_err = np.full((n_seg, m), np.nan)
-    amp = np.full((n_seg, m), np.nan)
     mids = np.empty(n_seg)
     for k, seg in enumerate(segments):
-        sl = slice(seg.first, seg.stop)
-        mids[k] = time[sl].mean()
-        try:
-            a, ph, _, ph_err = fit_phases(time[sl], flux[sl], fitted, t_ref)
-        except np.linalg.LinAlgError:
-            continue
-        amp[k], dphi[k], dphi_err[k] = a[:m], wrap_phase(ph[:m] - reference_phases), ph_err[:m]
+        mids[k] = time[seg.first : seg.stop].mean()
+    cols = trig_columns(time, fitted, t_ref, columns) if columns is not None else None
+    a, ph, ph_err = fit_segments(time, flux, segments, fitted, t_ref, cols)
+    amp, dphi_err = a[:, :m], ph_err[:, :m]
+    dphi = np.where(np.isfinite(ph[:, :m]), wrap_phase(ph[:, :m] - reference_phases), np.nan)
     # Unwrap along time so that delays growing past half a pulsation cycle stay continuous.
     good = np.isfinite(dphi)
     for j in range(m):

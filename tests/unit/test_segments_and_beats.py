@@ -12,6 +12,7 @@ from phasemod.simulate.timestamps import kepler_timestamps
 from phasemod.config import defaults
 from phasemod.fitting.likelihood import segment_mean_delay
 from phasemod.timedelays.hound import target_time_delays
+from phasemod.timedelays.segments import fit_segments, trig_columns
 
 TD_OPTIONS = defaults("timedelays")  # the survey's time-delay settings
 
@@ -218,3 +219,25 @@ def test_strong_phase_modulation_with_crowded_modes_gives_unbiased_delays():
     assert scale == pytest.approx(1.0, abs=0.01) and chi < 1.5, (scale, chi)
     for mode in pd.unique(delays["mode"]):
         assert _orbit_scale(delays, info, *args, mode=mode)[1] < 1.5, mode  # no mode beats
+
+
+def test_batched_segment_fits_equal_the_per_segment_least_squares():
+    # fit_segments (all segments through their normal equations at once) gives fit_phases'
+    # numbers to rounding, and the same NaN rows where fit_phases refuses a segment.
+    rng = np.random.default_rng(7)
+    time = np.sort(rng.uniform(0.0, 60.0, 2500))
+    freqs = np.array([12.3, 15.71, 15.79, 21.0])  # 15.71/15.79: a partner 0.8 / 10 d away
+    flux = sum(a * np.cos(2 * np.pi * f * time + p) for a, f, p in zip([3, 1, 0.8, 0.5], freqs, [0.1, 2, -1, 0.5]))
+    flux = flux + rng.normal(0, 0.2, time.size)
+    segments = timedelays.make_segments(time, 10.0, 0.0)
+    segments.append(timedelays.Segment(59.99, 60.0, time.size - 5, time.size))  # too few points: NaN
+    t_ref = 30.0
+    for cols in (None, trig_columns(time, freqs, t_ref, {})):
+        amp, phase, err = fit_segments(time, flux, segments, freqs, t_ref, cols)
+        for k, seg in enumerate(segments[:-1]):
+            sl = slice(seg.first, seg.stop)
+            a, p, _, e = timedelays.fit_phases(time[sl], flux[sl], freqs, t_ref)
+            np.testing.assert_allclose(amp[k], a, rtol=1e-10)
+            np.testing.assert_allclose(phase[k], p, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(err[k], e, rtol=1e-9)
+        assert np.isnan(amp[-1]).all() and np.isnan(err[-1]).all()

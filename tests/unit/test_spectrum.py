@@ -11,6 +11,7 @@ from phasemod.photometry.spectrum import (
     amplitude_at,
     amplitude_spectrum,
     dft,
+    dft_columns,
     fourier_grid,
     frequency_grid,
     noise_level,
@@ -357,3 +358,16 @@ def test_frequency_grid_is_the_spectrum_grid():
     # fmax is included when it falls on the grid
     g = frequency_grid(t, 0.0, 1.0, df=0.1)
     assert g.size == 11 and np.isclose(g[-1], 1.0)
+
+
+def test_dft_columns_equals_one_dft_per_series():
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 1400, 140))
+    y = rng.normal(size=(140, 3)) + 2.0
+    w = rng.uniform(0.5, 2.0, size=(140, 3))
+    w[::7, 1] = 0.0  # series 1 lacks some points
+    nu = np.linspace(1e-3, 0.05, 300)
+    z = dft_columns(t, y, nu, w)
+    for j in range(3):
+        keep = w[:, j] > 0
+        np.testing.assert_allclose(z[:, j], dft(t[keep], y[keep, j], nu, weights=w[keep, j]), rtol=0, atol=1e-13)
