@@ -292,7 +292,10 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--n", type=int, default=150)
     parser.add_argument("--cores", type=int, default=2)
-    parser.add_argument("--batch-size", type=int, default=25)
+    parser.add_argument("--batch-size", type=int, default=50, help="targets per batch (the config default, 50)")
+    parser.add_argument("--fraction-binary", type=float, default=0.15,
+                        help="fraction of binaries (0.15: the Kepler-like survey; ~0.75: a mix like the blind suite's)")
+    parser.add_argument("--label", default="", help="suffix of the output files (survey_<N><label>.json ...)")
     parser.add_argument("--seed", type=int, default=2016)
     parser.add_argument("--population", choices=POPULATIONS, default="realistic",
                         help="realistic: with mode wander, close pairs, combinations and l<=4 spectra (issue 14); "
@@ -316,26 +319,28 @@ def main(argv=None):
     run = {}
     if not args.analyse_only:
         results.mkdir(parents=True, exist_ok=True)
-        survey_targets(args.n, args.seed, population=args.population).to_csv(targets_csv, index=False)
+        survey_targets(args.n, args.seed, fraction_binary=args.fraction_binary, population=args.population).to_csv(targets_csv, index=False)
         run = run_survey(targets_csv, results, args.cores, args.batch_size)
     table, totals = analyse(results)
     totals.update(run)
     if "wall_s" in totals:
         totals["wall_per_star_s"] = totals["wall_s"] / totals["n_stars"]
         totals["extrapolated_2000_wall_h"] = 2000 * totals["wall_per_star_s"] / 3600
-        progress(results, run["start_epoch"]).to_csv(out / f"survey_{totals['n_stars']}_progress.csv", index=False)
+        progress(results, run["start_epoch"]).to_csv(out / f"survey_{totals['n_stars']}{args.label}_progress.csv",
+                                                    index=False)
     if args.side_by_side:
         totals["side_by_side"] = side_by_side(results, args.seed)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout
     totals.update(commit=commit.strip(), cores=args.cores, batch_size=args.batch_size, population=args.population,
+                  fraction_binary=args.fraction_binary,
                   date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                   machine=f"{platform.node()} {platform.processor() or platform.machine()}, "
                           f"{os.cpu_count()} CPUs")
     pd.set_option("display.width", 200)
     print(table.round(3).to_string())
     print(json.dumps(totals, indent=1, default=str))
-    (out / f"survey_{totals['n_stars']}.json").write_text(json.dumps(totals, indent=1, default=str))
-    table.round(4).to_csv(out / f"survey_{totals['n_stars']}_stages.csv")
+    (out / f"survey_{totals['n_stars']}{args.label}.json").write_text(json.dumps(totals, indent=1, default=str))
+    table.round(4).to_csv(out / f"survey_{totals['n_stars']}{args.label}_stages.csv")
 
 
 if __name__ == "__main__":

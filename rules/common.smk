@@ -1,4 +1,6 @@
 # Settings, targets table and batching shared by every stage.
+import os
+
 from phasemod.config import settings
 from phasemod.survey.targets import (
     batch_members,
@@ -6,6 +8,13 @@ from phasemod.survey.targets import (
     read_targets,
     write_batch_tables,
 )
+
+# One thread per job: Snakemake runs --cores jobs side by side, and each job's
+# BLAS (numpy's least squares) would otherwise start a thread per core and
+# oversubscribe them (profile of issue 18: 1.8 CPU seconds per wall second in the
+# frequency stage).  Jobs inherit these; set a variable beforehand to override.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 configfile: "config/config.yaml"

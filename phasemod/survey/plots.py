@@ -183,7 +183,12 @@ def plot_completeness(
     return fig
 
 
-def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> Figure:
+#: Most targets :func:`plot_survey_limits` draws a line for (more only blot the figure and its memory:
+#: 20,000 lines took 310 MB and 58 s); the median and band are always over every target.
+SURVEY_LINES = 500
+
+
+def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None, max_lines: int = SURVEY_LINES) -> Figure:
     """Detection limits of all targets of a survey, with their median and 16-84 per cent range.
 
     Parameters
@@ -193,11 +198,15 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
         may be empty (every target failed or was unsuitable).
     path : str or Path
     title : str, optional
+    max_lines : int, optional
+        Most targets drawn as thin lines: beyond it, every k-th target of the
+        sorted ids (the legend says how many); the median and the band use
+        every target.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One thin line per target (gid ``"target:<id>"``), the median line
+        One thin line per target drawn (gid ``"target:<id>"``), the median line
         (gid ``"median"``, per period over the targets with a finite limit)
         and the 16-84 per cent band (gid ``"band"``), in M_Jup.  With no
         finite limit at all, empty axes and a note (gid ``"note"``) saying
@@ -217,7 +226,9 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
                 transform=ax.transAxes, ha="center", va="center", fontsize=9, gid="note")
         _save(fig, path)
         return fig
-    for target, rows in limits.groupby("target", sort=True):
+    names = np.sort(limits["target"].unique())
+    drawn = set(names[:: int(np.ceil(len(names) / max_lines))] if len(names) > max_lines else names)
+    for target, rows in limits[limits["target"].isin(drawn)].groupby("target", sort=True):
         rows = rows.sort_values("porb")
         x, y = _finite(rows["porb"], rows["m2_limit"] / MJUP_IN_MSUN)
         ax.plot(x, y, "-", color="C0", lw=0.6, alpha=0.35, gid=f"target:{target}")
@@ -231,7 +242,7 @@ def plot_survey_limits(limits: pd.DataFrame, path, title: str | None = None) -> 
         "k-",
         lw=2,
         gid="median",
-        label=f"median of {limits['target'].nunique()} targets",
+        label=f"median of {len(names)} targets" + (f" (lines: {len(drawn)})" if len(drawn) < len(names) else ""),
     )
     ax.legend(fontsize=8, loc="upper right")
     _save(fig, path)

@@ -101,6 +101,17 @@ def test_survey_figure_shows_every_target_and_the_median(survey, tmp_path):
     assert np.all(y2 > y0)
 
 
+def test_a_large_survey_draws_a_sample_of_lines_and_the_median_of_all(survey, tmp_path):
+    """Beyond ``max_lines`` targets only every k-th is drawn; the median and band still hold every target."""
+    lims, _ = survey
+    fig = plots.plot_survey_limits(lims, tmp_path / "survey.png", max_lines=2)
+    drawn = [a.get_gid() for a in fig.axes[0].lines if str(a.get_gid()).startswith("target:")]
+    assert drawn == ["target:t0", "target:t2"]  # every 2nd of the sorted ids t0, t1, t2
+    med = lims[np.isfinite(lims["m2_limit"])].groupby("porb")["m2_limit"].median() / MJUP_IN_MSUN
+    np.testing.assert_allclose(line(fig, "median").get_xydata()[:, 1], med.to_numpy())
+    assert line(fig, "median").get_label() == "median of 3 targets (lines: 2)"
+
+
 def test_ambiguous_or_empty_tables_are_errors(survey, tmp_path):
     lims, _ = survey
     with pytest.raises(ValueError, match="say which one"):
