@@ -106,7 +106,8 @@ def _design(time, freqs, t_ref, cache=None):
     """
     freqs = np.asarray(freqs, dtype=float)
     m = freqs.size
-    design = np.empty((time.size, 2 * m + 1))
+    # column-major: the columns are written (and read) whole, contiguously
+    design = np.empty((time.size, 2 * m + 1), order="F")
     todo = [k for k, f in enumerate(freqs) if cache is None or f not in cache]
     if todo:
         arg = TWO_PI * np.multiply.outer(time - t_ref, freqs[todo])
@@ -368,20 +369,31 @@ def extract_frequencies(
     resid = flux - flux.mean()
     freqs, flags, ratios = [], [], []
     amps = phases = np.array([])
-    columns = {}  # cos/sin columns of the picks, computed once
+    trig = {}  # cos/sin columns of the picks, computed once
+    known = {}  # the Nyquist reflections of each frequency asked for, computed once
+
+    def reflections(f):
+        if f not in known:
+            known[f] = nyquist_reflections(f, nu_s, f_hi)
+        return known[f]
+
     done = False
     while not done and len(freqs) < max_picks:
         grid, amp = spectrum.amplitude_spectrum(time, resid, fmin=0.0, fmax=f_hi, oversample=oversample)
+        local_mean = spectrum.LocalMean(grid, amp)
         band = (grid >= fmin) & (grid <= fmax)
         # Neither an earlier pick nor any of its Nyquist reflections is a new mode.
         for f in freqs:
-            for c in nyquist_reflections(f, nu_s, f_hi):
+            for c in reflections(f):
                 lo, hi = np.searchsorted(grid, [c - resolution_factor * resolution, c + resolution_factor * resolution])
                 band[lo:hi] = False
         if not band.any():
             break
-        order = np.flatnonzero(band)[np.argsort(-amp[band])]
-        top = amp[order[0]]
+        # the loop below stops at the first peak under half the highest: only those above are sorted
+        order = np.flatnonzero(band)
+        top = amp[order].max()
+        order = order[amp[order] >= 0.5 * top]
+        order = order[np.argsort(-amp[order])]
         taken = 0
         for k in order:
             if amp[k] < 0.5 * top or taken == picks_per_pass or len(freqs) == max_picks:
@@ -390,17 +402,17 @@ def extract_frequencies(
                 continue
             f0, a0 = _grid_peak(grid, amp, k)
             # Nyquist ambiguity: the true frequency has the tallest peak.
-            cands = [_local_max(grid, amp, c, 2 * resolution) for c in nyquist_reflections(f0, nu_s, f_hi)]
+            cands = [_local_max(grid, amp, c, 2 * resolution) for c in reflections(f0)]
             cands = sorted(cands, key=lambda fa: -fa[1])
             f_best, a_best = cands[0]
             ratio = cands[1][1] / a_best if len(cands) > 1 else 0.0
             if not fmin <= f_best <= fmax:
                 f_best, a_best = f0, a0
             if any(
-                np.any(np.abs(nyquist_reflections(f, nu_s, f_hi) - f_best) < resolution_factor * resolution) for f in freqs
+                np.any(np.abs(reflections(f) - f_best) < resolution_factor * resolution) for f in freqs
             ):
                 continue  # leftover power of an earlier pick or of its alias
-            if a_best / spectrum.noise_level(grid, amp, f_best, width=noise_width) < min_snr:
+            if a_best / local_mean(f_best, width=noise_width) < min_snr:
                 done = taken == 0
                 break
             freqs.append(f_best)
@@ -410,7 +422,7 @@ def extract_frequencies(
         if taken == 0:
             break
         amps, phases, offset, resid = linear_fit(
-            time, flux, np.array(freqs), t_ref, return_residuals=True, cache=columns
+            time, flux, np.array(freqs), t_ref, return_residuals=True, cache=trig
         )
     columns = [
         "frequency", "frequency_err", "amplitude", "amplitude_err", "phase", "phase_err",
@@ -430,7 +442,7 @@ def extract_frequencies(
         # Nyquist reflections*: within a segment a pick near the alias of a
         # stronger one (e.g. the alias of its orbital sidelobe) is degenerate with it.
         resolvable = all(
-            np.min(np.abs(nyquist_reflections(freqs[j], nu_s, f_hi) - freqs[i])) >= 1.0 / segment_length
+            np.min(np.abs(reflections(freqs[j]) - freqs[i])) >= 1.0 / segment_length
             for j in by_amp[:rank]
         )
         use[i] = resolvable and use.sum() < max_modes
@@ -438,7 +450,8 @@ def extract_frequencies(
     base = flux - flux.mean() - (sinusoids(time, freqs[others], amps[others], phases[others], t_ref) if others.any() else 0.0)
     f_u, a_u, ph_u, _, _ = nonlinear_fit(time, base, freqs[use], amps[use], phases[use], t_ref)
     freqs[use] = f_u
-    a, ph, offset, resid = linear_fit(time, flux, freqs, t_ref, return_residuals=True)
+    # the picks the non-linear fit did not move keep their columns of the prewhitening
+    a, ph, offset, resid = linear_fit(time, flux, freqs, t_ref, return_residuals=True, cache=trig)
     n = time.size
     sigma = np.std(resid, ddof=3 * len(freqs) + 1)
     grid, amp = spectrum.amplitude_spectrum(

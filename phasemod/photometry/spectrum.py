@@ -53,6 +53,7 @@ __all__ = [
     "dft_columns",
     "fourier_grid",
     "frequency_grid",
+    "LocalMean",
     "noise_level",
     "spectral_window",
 ]
@@ -177,6 +178,37 @@ def _reduce(cycles: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
+#: Grids of at most this many frequencies keep their NUFFT plan (:data:`_PLANS`) for the next
+#: transform of the same time stamps: the prewhitening loop computes the spectrum of the
+#: residuals on one grid again and again, and making the plan (finufft's sort of the points and
+#: its FFT plan) cost as much as the transform itself.  The fine grid of such a plan is at most
+#: ~1.25 x 16 bytes a frequency (80 MB for the largest), :data:`_PLAN_SLOTS` of them at a time.
+_PLAN_MAX_FREQUENCIES = 4_000_000
+_PLAN_SLOTS = 2
+#: The plans kept: (n_freq, eps, nthreads, upsampfac, fmin, df, dt copy) -> (plan, phase factors); newest last.
+_PLANS: list = []
+
+
+def _planned(dt: np.ndarray, fmin: float, df: float, n_freq: int, eps: float, nthreads: int, upsampfac: float):
+    """A finufft type-1 plan with the points of ``dt`` set, and the strengths' phase factors, reused when kept."""
+    for k, (key, dt_kept, value) in enumerate(_PLANS):
+        if key == (n_freq, eps, nthreads, upsampfac, fmin, df) and dt_kept.shape == dt.shape and np.array_equal(dt_kept, dt):
+            _PLANS.append(_PLANS.pop(k))
+            return value
+    h = n_freq // 2
+    dt = np.array(dt, dtype=np.float64)  # our own copy: the plan keeps a reference to its points
+    x = 2.0 * np.pi * _reduce(df * dt)
+    centre = fmin + h * df
+    factors = np.exp(-2j * np.pi * _reduce(centre * dt))
+    plan = finufft.Plan(1, (n_freq,), n_trans=1, eps=eps, isign=-1, nthreads=nthreads, upsampfac=upsampfac)
+    plan.setpts(x)
+    value = (plan, factors, x)
+    if n_freq <= _PLAN_MAX_FREQUENCIES:
+        _PLANS.append(((n_freq, eps, nthreads, upsampfac, fmin, df), dt, value))
+        del _PLANS[:-_PLAN_SLOTS]
+    return value
+
+
 def _grid_sum(dt: np.ndarray, c: np.ndarray, fmin: float, df: float, n_freq: int, eps: float, nthreads: int):
     """F_j = sum_k c_k exp(-2 pi i (fmin + j df) dt_k), j = 0 .. n_freq-1, by a type-1 NUFFT.
 
@@ -184,18 +216,18 @@ def _grid_sum(dt: np.ndarray, c: np.ndarray, fmin: float, df: float, n_freq: int
     m = -h .. n_freq-1-h, h = n_freq // 2.  With x_k = 2 pi df dt_k (folded into
     [-pi, pi), exact because m is an integer) and the strengths pre-multiplied by
     exp(-2 pi i (fmin + h df) dt_k), mode m is frequency fmin + (m + h) df.
+    The plan (points and FFT) is kept for the next call with the same time
+    stamps and grid (:func:`_planned`); its transform is the one
+    ``finufft.nufft1d1`` makes, bit for bit.
     """
     if finufft is None:  # pragma: no cover
         raise ImportError("phasemod.photometry.spectrum: the finufft package is required for spectra on a grid")
-    h = n_freq // 2
-    x = 2.0 * np.pi * _reduce(df * dt)
-    centre = fmin + h * df
-    strengths = c * np.exp(-2j * np.pi * _reduce(centre * dt))
     # Our grids have many more frequencies than points, so the FFT dominates and
     # the smaller fine grid of upsampling factor 1.25 is ~2x faster than 2.0
     # (which finufft's heuristic picks for eps < ~1e-8), at the same accuracy.
     upsampfac = 1.25 if eps >= _EPS_MIN_UPSAMP_125 else 0.0  # 0.0: finufft decides
-    return finufft.nufft1d1(x, strengths, n_freq, eps=eps, isign=-1, nthreads=nthreads, upsampfac=upsampfac)
+    plan, factors, _ = _planned(dt, float(fmin), float(df), int(n_freq), eps, nthreads, upsampfac)
+    return plan.execute(np.ascontiguousarray(c * factors, dtype=np.complex128))
 
 
 def frequency_grid(time, fmin=0.0, fmax=50.0, oversample=10, df=None) -> np.ndarray:
@@ -585,23 +617,12 @@ def noise_level(freq, amp, at, width=1.0, statistic="mean"):
         statistic, or a window that contains no grid point.
     """
     func = "noise_level"
-    f = _as_1d("freq", freq, func)
-    a = _as_1d("amp", amp, func)
-    if f.size != a.size:
-        raise ValueError(f"{func}: freq and amp have different lengths ({f.size} and {a.size})")
-    if f.size == 0:
-        raise ValueError(f"{func}: freq is empty")
-    if f.size > 1 and not (np.diff(f) > 0).all():
-        raise ValueError(f"{func}: freq must be strictly increasing")
-    nu = np.asarray(at, dtype=np.float64)
-    if not np.isfinite(nu).all():
-        raise ValueError(f"{func}: at contains NaN or infinite values")
-    width = float(width)
-    if not (np.isfinite(width) and width > 0):
-        raise ValueError(f"{func}: width must be positive, got {width}")
+    f, a = _checked_spectrum(freq, amp, func)
     if statistic not in ("mean", "median"):
         raise ValueError(f"{func}: statistic must be 'mean' or 'median', got {statistic!r}")
-
+    if statistic == "mean":
+        return LocalMean(f, a, checked=True)(at, width)
+    nu, width = _checked_window(at, width, func)
     flat = nu.ravel()
     lo = np.searchsorted(f, flat - 0.5 * width, side="left")
     hi = np.searchsorted(f, flat + 0.5 * width, side="right")
@@ -611,10 +632,65 @@ def noise_level(freq, amp, at, width=1.0, statistic="mean"):
             f"{func}: no grid point within width/2 = {0.5 * width} c/d of "
             f"{flat[empty][0]} c/d (grid {f[0]}..{f[-1]} c/d)"
         )
-    if statistic == "mean":
-        csum = np.concatenate(([0.0], np.cumsum(a)))
-        level = (csum[hi] - csum[lo]) / (hi - lo)
-    else:
-        level = np.array([np.median(a[i:j]) for i, j in zip(lo, hi)])
+    level = np.array([np.median(a[i:j]) for i, j in zip(lo, hi)])
     level = level.reshape(nu.shape)
     return float(level) if level.ndim == 0 else level
+
+
+def _checked_spectrum(freq, amp, func):
+    f = _as_1d("freq", freq, func)
+    a = _as_1d("amp", amp, func)
+    if f.size != a.size:
+        raise ValueError(f"{func}: freq and amp have different lengths ({f.size} and {a.size})")
+    if f.size == 0:
+        raise ValueError(f"{func}: freq is empty")
+    if f.size > 1 and not (np.diff(f) > 0).all():
+        raise ValueError(f"{func}: freq must be strictly increasing")
+    return f, a
+
+
+def _checked_window(at, width, func):
+    nu = np.asarray(at, dtype=np.float64)
+    if not np.isfinite(nu).all():
+        raise ValueError(f"{func}: at contains NaN or infinite values")
+    width = float(width)
+    if not (np.isfinite(width) and width > 0):
+        raise ValueError(f"{func}: width must be positive, got {width}")
+    return nu, width
+
+
+class LocalMean:
+    """:func:`noise_level` (``statistic="mean"``) of one spectrum at many frequencies, set up once.
+
+    The checks of the spectrum and its cumulative sum are done when it is
+    made; each call then costs two binary searches (the prewhitening asks the
+    S/N of several peaks of every residual spectrum).  The numbers are
+    :func:`noise_level`'s, which uses it.
+
+    Parameters
+    ----------
+    freq, amp : array_like
+        As in :func:`noise_level`.
+    """
+
+    def __init__(self, freq, amp, checked=False):
+        f, a = (freq, amp) if checked else _checked_spectrum(freq, amp, "LocalMean")
+        self.freq = f
+        self.csum = np.concatenate(([0.0], np.cumsum(a)))
+
+    def __call__(self, at, width=1.0):
+        """Mean amplitude within ``at +- width / 2`` [c/d] (float, or an array of the shape of ``at``)."""
+        func = "noise_level"
+        nu, width = _checked_window(at, width, func)
+        f = self.freq
+        flat = nu.ravel()
+        lo = np.searchsorted(f, flat - 0.5 * width, side="left")
+        hi = np.searchsorted(f, flat + 0.5 * width, side="right")
+        empty = hi <= lo
+        if empty.any():
+            raise ValueError(
+                f"{func}: no grid point within width/2 = {0.5 * width} c/d of "
+                f"{flat[empty][0]} c/d (grid {f[0]}..{f[-1]} c/d)"
+            )
+        level = ((self.csum[hi] - self.csum[lo]) / (hi - lo)).reshape(nu.shape)
+        return float(level) if level.ndim == 0 else level
