@@ -78,8 +78,8 @@ def mean_anomaly(t, porb, tp):
     return TWO_PI * (phase - (phase >= 0.5))
 
 
-@numba.vectorize(["float64(float64, float64)"], cache=True, nopython=True)
-def _eccentric_anomaly(m, e):
+@numba.njit(cache=True)
+def _eccentric_anomaly_one(m, e):
     """Solve E - e sin E = m for one (m, e), m already reduced to [-pi, pi]."""
     ecc = m + 0.85 * e * (1.0 if m > 0.0 else -1.0 if m < 0.0 else 0.0)
     for _ in range(60):
@@ -93,6 +93,17 @@ def _eccentric_anomaly(m, e):
         if abs(step) < 4e-15:
             break
     return ecc
+
+
+# njit with cache=True, not an eager numba.vectorize: that compiled afresh at every import
+# (0.7 s of each workflow job's start-up); this is compiled once and loaded from the cache.
+@numba.njit(cache=True)
+def _eccentric_anomaly(m, e):
+    """:func:`_eccentric_anomaly_one` of each element of the flat arrays ``m`` and ``e`` (same size)."""
+    out = np.empty(m.size)
+    for i in range(m.size):
+        out[i] = _eccentric_anomaly_one(m[i], e[i])
+    return out
 
 
 def solve_kepler(mean_anom, e):
@@ -126,7 +137,9 @@ def solve_kepler(mean_anom, e):
         raise ValueError("eccentricity must satisfy 0 <= e < 1")
     # E - l is 2 pi periodic: solve on [-pi, pi] and add the wraps back.
     wraps = np.round(mean_anom / TWO_PI)
-    return _eccentric_anomaly(mean_anom - TWO_PI * wraps, e) + TWO_PI * wraps
+    m, e = np.broadcast_arrays(mean_anom - TWO_PI * wraps, e)
+    ecc = _eccentric_anomaly(np.ascontiguousarray(m).ravel(), np.ascontiguousarray(e).ravel()).reshape(m.shape)
+    return ecc + TWO_PI * wraps
 
 
 def true_anomaly(ecc_anom, e):
