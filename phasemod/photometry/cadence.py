@@ -18,12 +18,14 @@ import numpy as np
 
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
 
-__all__ = ["KNOWN_CADENCES", "snap_cadence", "piece_bounds", "piece_cadences", "fastest_cadence"]
+__all__ = ["KNOWN_CADENCES", "CADENCE_TOLERANCE", "snap_cadence", "piece_bounds", "piece_cadences", "fastest_cadence"]
 
 #: Known sampling intervals [d]: Kepler long and short cadence; TESS 20 s, 2 min, 200 s, 10 min, 30 min.
 KNOWN_CADENCES = (KEPLER_LC_CADENCE, KEPLER_LC_CADENCE / 30.0, 20.0 / DAY, 120.0 / DAY, 200.0 / DAY,
                   600.0 / DAY, 1800.0 / DAY)
-_TOLERANCE = 0.005
+#: Relative tolerance within which a time step is taken for a known cadence.
+CADENCE_TOLERANCE = 0.005
+_TOLERANCE = CADENCE_TOLERANCE
 
 
 def piece_bounds(time, max_gap: float = 0.5) -> list[np.ndarray]:

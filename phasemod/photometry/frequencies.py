@@ -68,7 +68,7 @@ def _blocks(n: int):
     return [slice(start, min(start + BLOCK_ROWS, n)) for start in range(0, max(n, 1), BLOCK_ROWS)]
 
 
-def sinusoids(time, freqs, amps, phases, t_ref):
+def sinusoids(time, freqs, amps, phases, t_ref, cache=None):
     """Sum of ``A cos(2 pi nu (t - t_ref) + phi)`` [mmag], in blocks of :data:`BLOCK_ROWS` times.
 
     Parameters
@@ -79,6 +79,10 @@ def sinusoids(time, freqs, amps, phases, t_ref):
         Frequencies [c/d], amplitudes [mmag] and phases [rad].
     t_ref : float
         Time origin of the phases [d].
+    cache : dict, optional
+        Keeps each (frequency, phase)'s cosine column for later calls on the
+        same ``time`` and ``t_ref`` (light curves of one block only); the sum
+        is then the same, bit for bit.
 
     Returns
     -------
@@ -91,6 +95,18 @@ def sinusoids(time, freqs, amps, phases, t_ref):
         arg = TWO_PI * np.multiply.outer(time - t_ref, freqs) + phases
         return np.cos(arg) @ amps
     out = np.empty(time.size, dtype=np.result_type(time, freqs, amps, phases, float))
+    if cache is not None and time.size <= BLOCK_ROWS and freqs.ndim == 1 and np.ndim(phases) == 1:
+        keys = list(zip(freqs.tolist(), phases.tolist()))
+        todo = [k for k in dict.fromkeys(keys) if k not in cache]
+        if todo:
+            f_new, p_new = (np.array(x, dtype=float) for x in zip(*todo))
+            cos = np.cos(TWO_PI * np.multiply.outer(time - t_ref, f_new) + p_new)
+            cache.update({k: np.ascontiguousarray(cos[:, j]) for j, k in enumerate(todo)})
+        design = np.empty((time.size, len(keys)))
+        for j, k in enumerate(keys):
+            design[:, j] = cache[k]
+        out[:] = design @ amps
+        return out
     for sl in _blocks(time.size):
         arg = TWO_PI * np.multiply.outer(time[sl] - t_ref, freqs) + phases
         out[sl] = np.cos(arg) @ amps

@@ -507,7 +507,9 @@ def dft_columns(time, values, freq, weights) -> np.ndarray:
     not have.  The cosines and sines of ``2 pi nu t`` are evaluated once for
     all columns (one matrix product instead of a DFT per series), so the
     numbers equal :func:`dft`'s to rounding (the sums are taken in another
-    order).
+    order).  On a uniform grid (64 frequencies or more) the complex
+    exponentials are products of two factors, each evaluated as :func:`dft`
+    does, so that only ~2 sqrt(n) of the n rows need cosines.
 
     Parameters
     ----------
@@ -543,6 +545,24 @@ def dft_columns(time, values, freq, weights) -> np.ndarray:
         yj = yj - np.sum(wj * yj) / np.sum(wj)
         coeff[keep, j] = (2.0 / wj.sum()) * wj * yj
     out = np.empty((nu.size, y.shape[1]), dtype=np.complex128)
+    step = (nu[-1] - nu[0]) / (nu.size - 1) if nu.size > 1 else 0.0
+    uniform = nu.size >= 64 and step > 0 and np.all(
+        np.abs(nu - (nu[0] + step * np.arange(nu.size))) <= 1e-12 * np.max(np.abs(nu)))
+    if uniform:
+        # A uniform grid: exp(-2 pi i (nu_J + k step) t) = exp(-2 pi i nu_J t) exp(-2 pi i k step t), with
+        # nu_J every ``sub``-th frequency: ~2 sqrt(n) rows of cosines instead of n.  Each factor is
+        # evaluated as the direct sum's are (cycles reduced first), so the phases agree with the
+        # direct sum's to the rounding of nu t itself (~1e-12 cycles for t ~ 1e5 d).
+        sub = max(1, int(np.sqrt(nu.size)))
+        offsets = np.exp(-2j * np.pi * _reduce(np.outer(step * np.arange(sub), t)))
+        rows = max(sub, (_DFT_BLOCK // max(t.size, 1)) // sub * sub)
+        for start in range(0, nu.size, rows):
+            stop = min(start + rows, nu.size)
+            bases = nu[0] + step * np.arange(start, stop, sub)
+            phasor = np.exp(-2j * np.pi * _reduce(np.outer(bases, t)))
+            block = (phasor[:, None, :] * offsets[None, :, :]).reshape(-1, t.size)[: stop - start]
+            out[start:stop] = block.real @ coeff + 1j * (block.imag @ coeff)
+        return out
     block = max(1, _DFT_BLOCK // max(t.size, 1))
     for start in range(0, nu.size, block):
         phase = 2.0 * np.pi * _reduce(np.outer(nu[start : start + block], t))

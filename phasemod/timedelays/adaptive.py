@@ -212,6 +212,7 @@ def adaptive_time_delays(
     amps = np.ones(freqs.size) if amplitudes is None else np.asarray(amplitudes, dtype=float)
     others = partners if partners is not None and len(partners) else None
     cache = columns if columns is not None else ({} if np.size(time) <= SEGMENT_BLOCK_ROWS else None)
+    waves = {}  # the subtracted picks' cosines, for every segment length tried
 
     def measure(length, subset=None):
         subset = np.arange(freqs.size) if subset is None else np.asarray(subset)
@@ -227,7 +228,7 @@ def adaptive_time_delays(
             sub_a.append(kept["amplitude"].to_numpy())
             sub_p.append(kept["phase"].to_numpy())
         sub_f, sub_a, sub_p = (np.concatenate(x) for x in (sub_f, sub_a, sub_p))
-        f = flux - sinusoids(time, sub_f, sub_a, sub_p, t_ref) if sub_f.size else flux
+        f = flux - sinusoids(time, sub_f, sub_a, sub_p, t_ref, cache=waves) if sub_f.size else flux
         table = measure_time_delays(
             time, f, freqs[subset], segment_length=length, min_coverage=min_coverage, t_ref=t_ref,
             reference_phases=reference_phases[subset], extra_freqs=extra, columns=cache,

@@ -22,7 +22,7 @@ import pandas as pd
 
 from phasemod.config import defaults
 from phasemod.constants import DAY, KEPLER_LC_CADENCE
-from phasemod.photometry.cadence import snap_cadence
+from phasemod.photometry.cadence import CADENCE_TOLERANCE, KNOWN_CADENCES, snap_cadence
 
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 TIMEDELAYS = defaults("timedelays")
@@ -88,13 +88,29 @@ def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverag
     n_seg = int(np.floor((time[-1] - origin) / segment_length)) + 1
     starts = origin + segment_length * np.arange(n_seg + 1)
     bounds = np.searchsorted(time, starts)
+    # Which known cadence each time step is (within snap_cadence's tolerance), counted along the
+    # light curve: where more than half of a segment's steps are one known cadence, their median
+    # is that cadence too and snap_cadence(median) is it (the bands of the known cadences do not
+    # overlap); only other segments need their median.
+    steps = np.diff(time)
+    known = [c for c in KNOWN_CADENCES]
+    counts = np.zeros((len(known), steps.size + 1), dtype=np.int64)
+    if cadence is None:
+        for i, c in enumerate(known):
+            counts[i, 1:] = np.cumsum(np.abs(steps / c - 1.0) < CADENCE_TOLERANCE)
     segments = []
     for k in range(n_seg):
         first, stop = int(bounds[k]), int(bounds[k + 1])
         if cadence is not None:
             step = cadence
         elif stop - first >= 2:
-            step = snap_cadence(float(np.median(np.diff(time[first:stop]))))
+            n_steps = stop - first - 1
+            in_band = counts[:, stop - 1] - counts[:, first]
+            hit = np.flatnonzero(in_band >= n_steps // 2 + 1)
+            if hit.size:
+                step = known[int(hit[0])]
+            else:
+                step = snap_cadence(float(np.median(steps[first : stop - 1])))
         else:
             step = KEPLER_LC_CADENCE
         needed = min_coverage * segment_length / step
@@ -157,7 +173,7 @@ MAX_NORMAL_CONDITION = 1.0e6
 
 
 def trig_columns(time, freqs, t_ref, cache=None):
-    """cos and sin of ``2 pi nu (t - t_ref)`` at every time for each frequency: two (N, m) arrays.
+    """cos and sin of ``2 pi nu (t - t_ref)`` at every time for each frequency: a list of (cos, sin) pairs.
 
     ``cache`` (a dict) keeps each frequency's columns for later calls on the
     same ``time`` and ``t_ref`` (the segment lengths tried for one star).
@@ -170,15 +186,11 @@ def trig_columns(time, freqs, t_ref, cache=None):
     if todo:
         arg = TWO_PI * np.multiply.outer(time - t_ref, np.array(todo))
         cos, sin = np.cos(arg), np.sin(arg)
-        new = {f: (cos[:, k], sin[:, k]) for k, f in enumerate(todo)}
+        new = {f: (np.ascontiguousarray(cos[:, k]), np.ascontiguousarray(sin[:, k])) for k, f in enumerate(todo)}
         if cache is not None:
             cache.update(new)
     source = new if cache is None else cache
-    cos = np.empty((time.size, freqs.size))
-    sin = np.empty((time.size, freqs.size))
-    for k, f in enumerate(freqs.tolist()):
-        cos[:, k], sin[:, k] = source[f]
-    return cos, sin
+    return [source[f] for f in freqs.tolist()]
 
 
 def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
@@ -206,7 +218,7 @@ def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
         Frequencies [c/d] fitted in every segment.
     t_ref : float
         Phase reference time [d].
-    columns : tuple of numpy.ndarray, optional
+    columns : list of (numpy.ndarray, numpy.ndarray), optional
         ``trig_columns(time, freqs, t_ref)`` if already computed.
 
     Returns
@@ -238,13 +250,14 @@ def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
         offset = np.arange(width)
         valid = offset < count[rows, None]
         index = np.where(valid, first[rows, None] + offset, first[rows, None])
+        design = np.empty((rows.size, width, n_par))
         if columns is not None:
-            cos, sin = columns[0][index], columns[1][index]
+            for k, (cos, sin) in enumerate(columns):
+                design[..., k], design[..., m + k] = cos[index], sin[index]
         else:
             arg = TWO_PI * ((time[index] - t_ref)[..., None] * freqs)
-            cos, sin = np.cos(arg), np.sin(arg)
-        design = np.empty((rows.size, width, n_par))
-        design[..., :m], design[..., m : 2 * m], design[..., -1] = cos, sin, 1.0
+            design[..., :m], design[..., m : 2 * m] = np.cos(arg), np.sin(arg)
+        design[..., -1] = 1.0
         design[~valid] = 0.0
         y = np.where(valid, flux[index], 0.0)
         dt = np.swapaxes(design, 1, 2)

@@ -7,6 +7,7 @@ from scipy.special import j0, j1
 
 from phasemod import orbit, timedelays
 from phasemod.photometry import frequencies
+from phasemod.photometry.cadence import snap_cadence
 from phasemod.simulate import simulate_star
 from phasemod.simulate.timestamps import kepler_timestamps
 from phasemod.config import defaults
@@ -241,3 +242,25 @@ def test_batched_segment_fits_equal_the_per_segment_least_squares():
             np.testing.assert_allclose(phase[k], p, rtol=0, atol=1e-10)
             np.testing.assert_allclose(err[k], e, rtol=1e-9)
         assert np.isnan(amp[-1]).all() and np.isnan(err[-1]).all()
+
+
+def test_segment_coverage_counts_each_segment_on_its_own_cadence():
+    # make_segments takes a segment's cadence from the known cadence most of its steps are, else
+    # from their median (snap_cadence), as it did with the median of every segment.
+    rng = np.random.default_rng(11)
+    lc = np.arange(0.0, 30.0, 1765.46 / 86400)
+    fast = 30.0 + np.arange(0.0, 12.0, 120.0 / 86400)
+    odd = 42.0 + np.cumsum(rng.uniform(0.5, 3.0, 300)) / 1440  # 0.5-3 min steps: no known cadence
+    time = np.concatenate([lc[rng.uniform(size=lc.size) > 0.3], fast, odd])
+    for length in (0.7, 2.5, 10.0):
+        for coverage in (0.0, 0.4, 0.8):
+            got = timedelays.make_segments(time, length, coverage)
+            starts = time[0] + length * np.arange(int((time[-1] - time[0]) / length) + 2)
+            bounds = np.searchsorted(time, starts)
+            want = []
+            for k in range(starts.size - 1):
+                first, stop = bounds[k], bounds[k + 1]
+                step = snap_cadence(float(np.median(np.diff(time[first:stop])))) if stop - first >= 2 else 1765.46 / 86400
+                if stop - first >= max(coverage * length / step, 3):
+                    want.append((first, stop))
+            assert [(s.first, s.stop) for s in got] == want

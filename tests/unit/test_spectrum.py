@@ -371,3 +371,8 @@ def test_dft_columns_equals_one_dft_per_series():
     for j in range(3):
         keep = w[:, j] > 0
         np.testing.assert_allclose(z[:, j], dft(t[keep], y[keep, j], nu, weights=w[keep, j]), rtol=0, atol=1e-13)
+    # Kepler times (BJD - 2400000 ~ 55,000 d): nu t itself is only known to ~1e-12 cycles
+    t = t + 54950.0
+    z = dft_columns(t, y, nu, w)
+    ref = np.column_stack([dft(t[w[:, j] > 0], y[w[:, j] > 0, j], nu, weights=w[w[:, j] > 0, j]) for j in range(3)])
+    assert np.max(np.abs(z - ref)) < 1e-9 * np.median(np.abs(ref))
