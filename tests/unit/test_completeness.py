@@ -106,6 +106,33 @@ def test_harmonics_needed_keeps_eq12_accurate():
         assert np.max(np.abs(got - ref)) < 0.01 * 100.0, (e, n)
 
 
+def test_injection_curves_are_the_one_orbit_series_to_rounding():
+    """All injections at once (coefficient table, Horner in exp(i l)) equal eq 12 orbit by orbit."""
+    rng = np.random.default_rng(3)
+    n = 300
+    inj = pd.DataFrame({"porb": np.exp(rng.uniform(np.log(5.0), np.log(3000.0), n)),
+                        "asini": np.exp(rng.uniform(0.0, np.log(500.0), n)),
+                        "e": np.r_[0.0, 1e-9, 0.99, rng.uniform(0.0, 0.9, n - 3)],
+                        "varpi": rng.uniform(0.0, 2 * np.pi, n), "phi_p": rng.uniform(0.0, 1.0, n)})
+    t = np.sort(rng.uniform(100.0, 1570.0, 140))
+    got = completeness.injection_curves(t, inj, SEG)
+    assert got.shape == (t.size, n)
+    for b, row in enumerate(inj.itertuples(index=False)):
+        ref = orbit.time_delay_series(t, row.porb, row.asini, row.e, row.varpi, t[0] + row.phi_p * row.porb,
+                                      n_max=completeness.harmonics_needed(row.e), segment_length=SEG)
+        np.testing.assert_allclose(got[:, b], ref, rtol=0, atol=1e-12 * row.asini)
+    e = np.linspace(0.0, 0.999, 20001)
+    assert list(completeness.harmonics_counts(e)) == [completeness.harmonics_needed(x) for x in e]
+    xi, theta = completeness.fourier_coefficient_table(inj["e"], inj["varpi"], completeness.harmonics_counts(inj["e"]))
+    for b in (0, 1, 2, 10):
+        k = completeness.harmonics_needed(inj["e"][b])
+        x1, t1 = orbit.fourier_coefficients(inj["e"][b], inj["varpi"][b], k)
+        np.testing.assert_allclose(xi[b, :k], x1, rtol=1e-11, atol=1e-15)
+        np.testing.assert_allclose(np.exp(1j * theta[b, :k]) * x1, np.exp(1j * t1) * x1, atol=1e-13)
+        assert not xi[b, k:].any()
+    assert completeness.injection_curves(t, inj.iloc[:0], SEG).shape == (t.size, 0)
+
+
 def test_contour_interpolates_the_first_crossing():
     cells = pd.DataFrame(
         {"target": "x", "porb": 100.0, "asini": [1.0, 2.0, 4.0, 8.0], "fraction": [0.0, 0.2, 0.8, 0.7]}
