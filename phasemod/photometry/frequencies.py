@@ -241,12 +241,16 @@ def nonlinear_fit(time, values, freqs, amps, phases, t_ref, max_iter=20, tol=1e-
         c, s = np.cos(arg), np.sin(arg)
         return c, s, values[sl] - (c @ p[m : 2 * m] + p[-1])
 
+    residuals = {}  # the residuals of the last point evaluated (one block): those of the result
+
     def evaluate(p):
         """chi^2 at ``p`` and the normal equations there, in one pass over the blocks."""
         a = p[m : 2 * m]
         chi2, jtj, jtr = 0.0, np.zeros((3 * m + 1, 3 * m + 1)), np.zeros(3 * m + 1)
         for sl in blocks:
             c, s, r = model_parts(p, sl)
+            if len(blocks) == 1:
+                residuals["p"], residuals["r"] = p, r
             chi2 += r @ r
             jac = np.empty((c.shape[0], 3 * m + 1))
             np.multiply(-s * a, w_dt[sl, None], out=jac[:, :m])
@@ -273,9 +277,12 @@ def nonlinear_fit(time, values, freqs, amps, phases, t_ref, max_iter=20, tol=1e-
         p, chi2, jtj, jtr = trial, chi2_t, jtj_t, jtr_t
         if converged:
             break
-    r = np.empty(time.size)
-    for sl in blocks:
-        r[sl] = model_parts(p, sl)[2]
+    if residuals.get("p") is p:  # evaluated last (no rejected trial after it): its residuals
+        r = residuals["r"]
+    else:
+        r = np.empty(time.size)
+        for sl in blocks:
+            r[sl] = model_parts(p, sl)[2]
     f, a, ph, off = p[:m], p[m : 2 * m], p[2 * m : 3 * m], p[-1]
     # keep amplitudes positive: A cos(x + phi) = -A cos(x + phi + pi)
     ph = np.where(a < 0, ph + np.pi, ph)

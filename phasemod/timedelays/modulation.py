@@ -73,24 +73,28 @@ class ModeSeries:
         self.modes = []
         if not self.valid:
             return
-        per_mode = delays[delays["mode"].astype(str) != "mean"]
-        for name, group in per_mode.groupby(per_mode["mode"].astype(str), sort=True):
-            group = group[np.isfinite(group["tau"]) & np.isfinite(group["tau_err"]) & (group["tau_err"] > 0)
-                          & np.isfinite(group["amplitude"]) & (group["amplitude"] > 0)]
-            if len(group) < 8:
+        label = delays["mode"].astype(str).to_numpy()
+        per_mode = label != "mean"
+        label = label[per_mode]
+        time, tau, tau_err, amplitude, frequency = (
+            delays[c].to_numpy(float)[per_mode] for c in ("time", "tau", "tau_err", "amplitude", "frequency"))
+        usable = (np.isfinite(tau) & np.isfinite(tau_err) & (tau_err > 0) & np.isfinite(amplitude) & (amplitude > 0))
+        for name in sorted(set(label)):  # as a groupby of the per-mode rows, sorted by label
+            rows = np.flatnonzero((label == name) & usable)
+            if rows.size < 8:
                 continue
-            t = group["time"].to_numpy(float)
-            nu = float(group["frequency"].iloc[0])
+            t = time[rows]
+            nu = float(frequency[rows[0]])
             to_rad = 2.0 * np.pi * nu / DAY
-            phase, phase_err = group["tau"].to_numpy(float) * to_rad, group["tau_err"].to_numpy(float) * to_rad
-            amp = group["amplitude"].to_numpy(float)
+            phase, phase_err = tau[rows] * to_rad, tau_err[rows] * to_rad
+            amp = amplitude[rows]
             rel = amp / np.median(amp) - 1.0
             # the amplitudes weighted like the phases (white noise moves both alike, in radians and as a fraction)
             w = 1.0 / phase_err**2
             span = float(np.ptp(t))
             rel = rel - np.polyval(np.polyfit(t - t.mean(), rel, 1, w=np.sqrt(w)), t - t.mean())
             self.modes.append((name, nu, t, phase, phase_err, w, rel, span))
-        self.span = float(np.ptp(per_mode["time"])) if len(per_mode) else 0.0
+        self.span = float(np.ptp(time)) if time.size else 0.0
         self.cadence = cadence_of(delays)
 
 

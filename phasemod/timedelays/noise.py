@@ -70,14 +70,31 @@ _MAD_TO_SIGMA = 1.4826
 def _matrices(delays: pd.DataFrame):
     """Mode names, segment times [d], scaled times (-0.5..0.5), delays and errors [s] (segments x modes), usable flags."""
     modes = delays[delays["mode"] != "mean"]
+    label, time = modes["mode"].to_numpy(), modes["time"].to_numpy(dtype=float)
+    tau_rows = modes["tau"].to_numpy(dtype=float)
+    names = sorted(set(label)) if all(isinstance(v, str) for v in label) else None
+    t, row = np.unique(time, return_inverse=True)
+    if names is not None and np.isfinite(tau_rows).all():
+        # the pivot tables of the table (one value per segment and mode, every delay finite) as arrays
+        col = np.searchsorted(np.array(names, dtype=object), label)
+        cell = row * len(names) + col
+        if np.unique(cell).size == cell.size:
+            y_all = np.full((t.size, len(names)), np.nan)
+            e_all = np.full((t.size, len(names)), np.nan)
+            y_all[row, col] = tau_rows
+            e_all[row, col] = modes["tau_err"].to_numpy(dtype=float)
+            return _scaled(names, t, y_all, e_all)
     tau = modes.pivot_table(index="time", columns="mode", values="tau", aggfunc="first")
     err = modes.pivot_table(index="time", columns="mode", values="tau_err", aggfunc="first").reindex_like(tau)
-    t = tau.index.to_numpy(dtype=float)
+    return _scaled(list(tau.columns), tau.index.to_numpy(dtype=float), tau.to_numpy(dtype=float),
+                   err.to_numpy(dtype=float))
+
+
+def _scaled(names, t, y_all, e_all):
     span = max(t[-1] - t[0], 1e-9) if t.size else 1.0
     x = (t - t.mean()) / span if t.size else t
-    y_all, e_all = tau.to_numpy(dtype=float), err.to_numpy(dtype=float)
     ok_all = np.isfinite(y_all) & np.isfinite(e_all) & (e_all > 0)
-    return list(tau.columns), t, x, y_all, e_all, ok_all
+    return names, t, x, y_all, e_all, ok_all
 
 
 def _white_scale(resid: np.ndarray, err: np.ndarray, shared_var: float = 0.0) -> float:

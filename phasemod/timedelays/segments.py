@@ -390,19 +390,20 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
     tau_err = dphi_err / (TWO_PI * freqs) * DAY
     mean_tau, mean_err = weighted_mean_delay(tau, tau_err, axis=1)
 
-    base = {
-        "time": mids,
-        "segment_start": [s.start for s in segments],
-        "segment_end": [s.end for s in segments],
-        "n_points": [s.n_points for s in segments],
-    }
-    frames = [
-        pd.DataFrame({"mode": str(j), "frequency": freqs[j], **base, "tau": tau[:, j], "tau_err": tau_err[:, j], "amplitude": amp[:, j]})
-        for j in range(m)
-    ]
-    frames.append(pd.DataFrame({"mode": "mean", "frequency": np.nan, **base, "tau": mean_tau, "tau_err": mean_err, "amplitude": np.nan}))
-    table = pd.concat(frames, ignore_index=True)
-    table = table[np.isfinite(table["tau"])].reset_index(drop=True)
+    # one block of rows per mode, then the mean (built at once: the table a concat of one frame per mode gave)
+    blocks = m + 1
+    table = pd.DataFrame({
+        "mode": np.repeat(np.array([str(j) for j in range(m)] + ["mean"], dtype=object), n_seg),
+        "frequency": np.repeat(np.concatenate([freqs, [np.nan]]), n_seg),
+        "time": np.tile(mids, blocks),
+        "segment_start": np.tile(np.array([s.start for s in segments], dtype=float), blocks),
+        "segment_end": np.tile(np.array([s.end for s in segments], dtype=float), blocks),
+        "n_points": np.tile(np.array([s.n_points for s in segments], dtype=np.int64), blocks),
+        "tau": np.concatenate([tau.T.ravel(), mean_tau]),
+        "tau_err": np.concatenate([tau_err.T.ravel(), mean_err]),
+        "amplitude": np.concatenate([amp.T.ravel(), np.full(n_seg, np.nan)]),
+    })
+    table = table[np.isfinite(table["tau"].to_numpy())].reset_index(drop=True)
     table.attrs["t_ref"] = t_ref
     table.attrs["segment_length"] = float(segment_length)
     return table
