@@ -721,6 +721,24 @@ properties:
         description: >-
           ... and, unless vetting is none, this many other targets of each batch (not_detected first, in
           the batch's order), so that the non-detections can be looked at too.
+      limits:
+        enum: [candidates, all, none]
+        default: candidates
+        description: >-
+          Which targets get a detection-limit figure and a completeness map
+          (results/figures/batches/{batch}/{target}_limits.png and {target}_completeness.png,
+          phasemod.survey.plots.plot_detection_limit and plot_completeness), chosen as for vetting;
+          all = every target with limits (on request: a few tenths of a second of CPU per figure,
+          two figures per target). Every target's limits and completeness are in
+          detection_limits.parquet and completeness.parquet, and in figures/survey_limits.png,
+          whichever is chosen.
+      limits_sample:
+        type: integer
+        minimum: 0
+        default: 1
+        description: >-
+          ... and, unless limits is none, this many other targets of each batch (not_detected first, in
+          the batch's order; the same target as the vetting sample while the two samples are equal).
   fit:
     type: object
     additionalProperties: false

@@ -51,9 +51,19 @@ __all__ = [
 BROWN_DWARF_MJUP = (13.0, 80.0)
 
 
-def _figure(size=(6.0, 4.2)) -> Figure:
-    fig = Figure(figsize=size, layout="constrained")
+#: Fixed margins (left, right, bottom, top) of the per-target limit and completeness figures:
+#: constrained layout measured every tick label of their log axes on each draw, two thirds of
+#: their cost (issue 18); their labels are of fixed length, so fixed margins fit them.
+_FIXED_MARGINS = (0.12, 0.86, 0.12, 0.92)
+
+
+def _figure(size=(6.0, 4.2), margins=None) -> Figure:
+    """An Agg-backed Figure: constrained layout, or fixed ``margins`` (left, right, bottom, top)."""
+    fig = Figure(figsize=size, layout=None if margins else "constrained")
     FigureCanvasAgg(fig)
+    if margins:
+        left, right, bottom, top = margins
+        fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top)
     return fig
 
 
@@ -111,7 +121,7 @@ def plot_detection_limit(
     """
     rows = _one_target(limits, target)
     rows = rows.sort_values("porb")
-    fig = _figure()
+    fig = _figure(margins=_FIXED_MARGINS)
     ax = fig.add_subplot()
     _mass_axes(ax)
     x, y = _finite(rows["porb"], rows["m2_limit"] / MJUP_IN_MSUN)
@@ -160,7 +170,7 @@ def plot_completeness(
     ip = np.searchsorted(p_edges, c["porb_lo"].to_numpy())
     ia = np.searchsorted(a_edges, c["asini_lo"].to_numpy())
     grid[ia, ip] = c["fraction"].to_numpy()
-    fig = _figure()
+    fig = _figure(margins=_FIXED_MARGINS)
     ax = fig.add_subplot()
     mesh = ax.pcolormesh(p_edges, a_edges, grid, vmin=0.0, vmax=1.0, cmap="viridis", gid="completeness")
     fig.colorbar(mesh, ax=ax, label="recovered fraction")

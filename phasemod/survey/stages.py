@@ -352,19 +352,30 @@ def detect_batch(
     return (*(_stack(outputs[name]) for name in names), status)
 
 
-def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataFrame:
-    """Per-target detection-limit and completeness figures (PNG) into ``outdir``.
+def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir, detections: pd.DataFrame | None = None,
+                  config: dict | None = None) -> pd.DataFrame:
+    """Detection-limit and completeness figures (PNG) of the batch's chosen targets into ``outdir``.
+
+    Which targets: with ``detections`` (the batch's detection rows), those of
+    :func:`limits_targets` (the ``figures.limits`` and
+    ``figures.limits_sample`` settings of ``config``: every candidate and a
+    sample of the rest by default); without, every target of ``limits`` (on
+    request: ``figures.limits: all`` gives the same).  A target gets
+    ``{target}_limits.png`` and, where it has completeness cells,
+    ``{target}_completeness.png``.
 
     Each target is one timed :func:`~phasemod.survey.batch.run_stage` step, so a
     figure that cannot be drawn is a ``failed`` row of the returned status
     table (stage ``figures``) and never costs the batch its catalogue rows.
     Each figure is written under a temporary name and renamed, so a failure
     or a kill never leaves a half-written figure under its final name.
+    ``outdir`` is created even when no figure is drawn (the workflow's
+    directory() output).
 
     Returns
     -------
     pandas.DataFrame
-        Status rows (:data:`phasemod.survey.batch.STATUS_COLUMNS`), one per target.
+        Status rows (:data:`phasemod.survey.batch.STATUS_COLUMNS`), one per target drawn.
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -384,7 +395,12 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
             if note:
                 raise RuntimeError(note)
 
-    _, status = run_stage(sorted(set(limits["target"])) if len(limits) else [], "figures", one)
+    with_limits = set(limits["target"]) if len(limits) else set()
+    if detections is None:
+        targets = sorted(with_limits)
+    else:
+        targets = [t for t in limits_targets(detections, config or {}) if t in with_limits]
+    _, status = run_stage(targets, "figures", one)
     return status
 
 
@@ -392,15 +408,38 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir) -> pd.DataF
 CANDIDATE_STATUSES = ("binary", "long_period_candidate")
 
 
-def vetting_targets(detections: pd.DataFrame, config: dict) -> list:
-    """Which targets of a batch get a vetting figure (the ``figures`` settings).
+def chosen_targets(detections: pd.DataFrame, which: str, sample: int) -> list:
+    """The targets of a batch that get a figure: ``which`` = ``candidates``, ``all`` or ``none``.
 
-    ``figures.vetting``: ``candidates`` (detection status ``binary`` or
-    ``long_period_candidate``), ``all`` (every detection row) or ``none``;
-    plus, unless ``none``, the first ``figures.vetting_sample`` other
-    targets of the batch (``not_detected`` first, in the batch's order: the
-    batches are made from hashed ids, so this is a fair sample), so that a
-    person sees what the non-detections look like too.
+    ``candidates``: detection status ``binary`` or ``long_period_candidate``;
+    ``all``: every detection row; ``none``: no target.  Unless ``none``,
+    also the first ``sample`` other targets of the batch (``not_detected``
+    first, in the batch's order: the batches are made from hashed ids, so
+    this is a fair sample), so that a person sees what the non-detections
+    look like too.
+
+    Returns
+    -------
+    list of str
+        Target ids, in the order of ``detections``.
+    """
+    if which == "none" or not len(detections):
+        return []
+    targets = detections["target"].astype(str).tolist()
+    statuses = detections["status"].astype(str).tolist()
+    if which == "all":
+        return targets
+    chosen = {t for t, s in zip(targets, statuses) if s in CANDIDATE_STATUSES}
+    rest = [t for t, s in zip(targets, statuses) if t not in chosen and s == "not_detected"]
+    rest += [t for t, s in zip(targets, statuses) if t not in chosen and s != "not_detected"]
+    chosen |= set(rest[: int(sample)])
+    return [t for t in targets if t in chosen]
+
+
+def vetting_targets(detections: pd.DataFrame, config: dict) -> list:
+    """Which targets of a batch get a vetting figure (``figures.vetting``, ``figures.vetting_sample``).
+
+    :func:`chosen_targets` of those settings: by default every candidate and one other target.
 
     Returns
     -------
@@ -408,17 +447,25 @@ def vetting_targets(detections: pd.DataFrame, config: dict) -> list:
         Target ids, in the order of ``detections``.
     """
     opts = settings(config)["figures"]
-    if opts["vetting"] == "none" or not len(detections):
-        return []
-    targets = detections["target"].astype(str).tolist()
-    statuses = detections["status"].astype(str).tolist()
-    if opts["vetting"] == "all":
-        return targets
-    chosen = {t for t, s in zip(targets, statuses) if s in CANDIDATE_STATUSES}
-    rest = [t for t, s in zip(targets, statuses) if t not in chosen and s == "not_detected"]
-    rest += [t for t, s in zip(targets, statuses) if t not in chosen and s != "not_detected"]
-    chosen |= set(rest[: int(opts["vetting_sample"])])
-    return [t for t in targets if t in chosen]
+    return chosen_targets(detections, opts["vetting"], opts["vetting_sample"])
+
+
+def limits_targets(detections: pd.DataFrame, config: dict) -> list:
+    """Which targets of a batch get detection-limit and completeness figures (``figures.limits``, ``figures.limits_sample``).
+
+    :func:`chosen_targets` of those settings: by default every candidate and
+    one other target, the same one that gets the sampled vetting figure
+    while the two samples are equal.  The limits of every target are in
+    ``detection_limits.parquet`` and the survey's figure
+    (``figures/survey_limits.png``) either way.
+
+    Returns
+    -------
+    list of str
+        Target ids, in the order of ``detections``.
+    """
+    opts = settings(config)["figures"]
+    return chosen_targets(detections, opts["limits"], opts["limits_sample"])
 
 
 def vetting_batch(detections: pd.DataFrame, delays: pd.DataFrame, modes: pd.DataFrame, lightcurves: pd.DataFrame,

@@ -196,7 +196,8 @@ def test_the_detect_stage_draws_the_chosen_targets(batch, tmp_path, vetting, sam
 
 
 def test_the_default_is_every_candidate_and_one_other_per_batch():
-    assert settings({})["figures"] == {"vetting": "candidates", "vetting_sample": 1}
+    assert settings({})["figures"] == {"vetting": "candidates", "vetting_sample": 1,
+                                       "limits": "candidates", "limits_sample": 1}
     dets = pd.DataFrame({"target": list("abcde"),
                          "status": ["unsuitable", "not_detected", "binary", "long_period_candidate", "not_detected"]})
     assert stages.vetting_targets(dets, {}) == ["b", "c", "d"]
@@ -263,3 +264,29 @@ def test_an_unchecked_id_writes_nothing_outside_the_folder(batch, tmp_path):
                                         {"figures": {"vetting_sample": 0}}, tmp_path / "vetting" / "0000")
     assert "invalid target id" in rows.set_index("target").loc["../escape", "figure_note"]
     assert status["status"].tolist() == ["failed"] and not list(tmp_path.rglob("*.png"))
+
+
+def test_limit_figures_go_to_the_candidates_and_the_same_sampled_target(tmp_path):
+    """Issue 18: limit and completeness figures per candidate and a sample of the rest; all on request."""
+    dets = pd.DataFrame({"target": list("abcde"),
+                         "status": ["unsuitable", "not_detected", "binary", "long_period_candidate", "not_detected"]})
+    assert stages.limits_targets(dets, {}) == stages.vetting_targets(dets, {}) == ["b", "c", "d"]
+    assert stages.limits_targets(dets, {"figures": {"limits": "none"}}) == []
+    assert stages.limits_targets(dets, {"figures": {"limits": "all"}}) == list("abcde")
+    assert stages.limits_targets(dets, {"figures": {"limits_sample": 0, "vetting_sample": 3}}) == ["c", "d"]
+    porb = [10.0, 100.0, 1000.0]
+    with_limits = list("bcde")  # the unsuitable target has no limits
+    limits = pd.DataFrame({"target": np.repeat(with_limits, 3), "porb": porb * 4, "asini_limit": [1.0, 5.0, 40.0] * 4,
+                           "m2_limit": [0.01, 0.02, 0.1] * 4})
+    cells = pd.DataFrame({"target": "c", "porb_lo": [10.0, 10.0], "porb_hi": [100.0, 100.0], "porb": [31.6, 31.6],
+                          "asini_lo": [1.0, 10.0], "asini_hi": [10.0, 100.0], "asini": [3.2, 32.0],
+                          "n_injected": [10, 10], "n_recovered": [2, 9], "fraction": [0.2, 0.9]})
+    for which, drawn in (("candidates", {"b", "c", "d"}), ("none", set()), ("all", set(with_limits))):
+        out = tmp_path / which
+        status = stages.figures_batch(limits, cells, out, detections=dets, config={"figures": {"limits": which}})
+        assert out.is_dir() and set(status["target"]) == drawn and (status["status"] == "ok").all()
+        assert {p.name for p in out.iterdir()} == ({f"{t}_limits.png" for t in drawn}
+                                                  | ({"c_completeness.png"} & {f"{t}_completeness.png" for t in drawn}))
+    # without the detection rows (a library caller asking for the figures): every target with limits
+    status = stages.figures_batch(limits, cells, tmp_path / "every")
+    assert list(status["target"]) == with_limits
