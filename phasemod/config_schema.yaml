@@ -585,12 +585,13 @@ properties:
         default: 2
         description: Orbits injected per target (0 = no whole-hound injections).
       targets_per_batch:
-        type: integer
+        type: [integer, "null"]
         minimum: 0
         default: 2
         description: >-
-          The first this-many not-detected targets of each batch get them (~2 s of CPU per injection:
-          every target would double a survey's cost).
+          The first this-many not-detected targets of each batch get them; null = every not-detected
+          target. Each injection is one run of the hound and the detection on the light curve
+          (0.56 CPU s per injection on 16 realistic simulated Kepler stars, docs/performance/detection.md).
       asini_factors:
         type: array
         items: {type: number, exclusiveMinimum: 0}

@@ -287,7 +287,8 @@ def detect_batch(
         The batch's high-passed light curves and frequency tables, for the
         whole-hound injections (:mod:`phasemod.detection.injection`) of
         ``injections.per_target`` orbits for each of the first
-        ``injections.targets_per_batch`` ``not_detected`` targets, with
+        ``injections.targets_per_batch`` ``not_detected`` targets (null:
+        every one), with
         a1 sin i / c between ``injections.asini_factors`` times the target's
         smallest detection limit.
 
@@ -302,7 +303,8 @@ def detect_batch(
     det_cfg = detection.DetectConfig.from_mapping(config["detect"])
     comp_cfg = completeness.CompletenessConfig.from_mapping(config["completeness"])
     inj = config["injections"]
-    lc_targets_left = int(inj["targets_per_batch"])  # the subset: the first N not detected
+    # the subset: the first N not detected (None: every one)
+    lc_targets_left = np.inf if inj["targets_per_batch"] is None else int(inj["targets_per_batch"])
     lim_cfg = config["limits"]
     grid = limits.period_grid(lim_cfg["porb_min"], lim_cfg["porb_max"], lim_cfg["n_porb"])
     outputs = {"detections": {}, "limits": {}, "completeness": {}, "injections": {}}

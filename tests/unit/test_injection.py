@@ -94,3 +94,20 @@ def test_detect_stage_hands_its_own_settings_to_the_injected_hound(single_star, 
     want = settings(config)
     assert len(seen) == 1
     assert seen[0]["frequencies"] == want["frequencies"] and seen[0]["timedelays"] == want["timedelays"]
+
+
+@pytest.mark.parametrize("per_batch, expected", [(None, 3), (1, 1), (0, 0)])
+def test_every_not_detected_target_can_have_whole_hound_injections(single_star, monkeypatch, per_batch, expected):
+    """injections.targets_per_batch: null = every not-detected target of the batch, else the first N."""
+    t, flux, modes, delays = single_star
+    monkeypatch.setattr(injection, "filtered_star_delays", lambda time, flux, config=None: (modes, delays, {}))
+    names = ["a", "b", "c"]
+    config = {"injections": {"per_target": 1, "targets_per_batch": per_batch},
+              "completeness": {"n_porb": 2, "n_asini": 2, "n_per_cell": 2}}
+    status = pd.DataFrame({"target": names, "status": "ok", "stage": "timedelays", "reason": "", "seconds": 0.0})
+    *_, inj, st = stages.detect_batch(pd.concat([delays.assign(target=n) for n in names]), status, config,
+                                      lightcurves=pd.concat([pd.DataFrame({"target": n, "time": t, "flux": flux})
+                                                             for n in names]),
+                                      modes=pd.concat([modes.assign(target=n) for n in names]))
+    assert (st["status"] == "not_detected").all()
+    assert sorted(set(inj["target"])) == names[:expected] if expected else len(inj) == 0
