@@ -12,6 +12,7 @@ rule detect:
         injections=batch_path("injections.parquet"),
         status=batch_path("status_detect.parquet"),
         figure_status=batch_path("status_figures.parquet"),
+        # limit and completeness figures per candidate and a sample of the rest (config: figures.limits)
         figures=report(
             directory(f"{RESULTS}/figures/batches/{{batch}}"),
             patterns=["{name}.png"],
