@@ -146,8 +146,9 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
         cp, cov_p = _sinusoid_fit(t, phase, phase_err, frequency)
         offsets = np.arange(-window_cycles, window_cycles + 0.1, 0.5) / span
         near = frequency + offsets[(np.abs(offsets) >= 2.0 / span) & (frequency + offsets > 0.5 / span)]
-        am = spectrum.amplitude_at(t, rel, frequency, weights=w)
-        noise = float(np.mean(spectrum.amplitude_at(t, rel, near, weights=w))) if near.size else np.nan
+        amps = spectrum.amplitude_at(t, rel, np.concatenate([[frequency], near]), weights=w)  # one direct sum
+        am = float(amps[0])
+        noise = float(np.mean(amps[1:])) if near.size else np.nan
         rows.append({
             "mode": name, "nu": nu,
             "pm": float(np.hypot(*cp)), "pm_err": float(np.sqrt(0.5 * np.trace(cov_p))),

@@ -85,6 +85,27 @@ class _Curves:
         return {name: z[:, self.column[name]] for name in self.names}
 
 
+    def leave_one_out(self):
+        """The weighted-mean curve with all modes, then without each (``names`` order), as columns on ``times``.
+
+        Returns values, weights (0 where a curve has no point) and each curve's number of points;
+        column ``k`` holds what :meth:`mean_curve` gives (all modes for k = 0, without
+        ``names[k - 1]`` after), kept for every candidate frequency.
+        """
+        if not hasattr(self, "_loo"):
+            values = np.zeros((self.times.size, len(self.names) + 1))
+            weights = np.zeros_like(values)
+            counts = []
+            index = {t: i for i, t in enumerate(self.times.tolist())}
+            for k, exclude in enumerate([None] + self.names):
+                t, m, e = self.mean_curve(exclude)
+                rows = np.array([index[x] for x in t.tolist()], dtype=int)
+                values[rows, k], weights[rows, k] = m, 1 / e**2
+                counts.append(t.size)
+            self._loo = values, weights, np.array(counts)
+        return self._loo
+
+
 def _mean_curve(delays, exclude=None):
     return _Curves(delays).mean_curve(exclude)
 
@@ -94,15 +115,17 @@ def _shared(curves: _Curves, freq: float, mode_noise: dict | None = None) -> flo
     if len(names) < 2:
         return 1.0
     if mode_noise is not None:
-        z2 = {name: (curves.mode_amplitudes(name, [freq])[0] / mode_noise[name]) ** 2 for name in names}
+        amps = curves.all_mode_amplitudes([freq])
+        z2 = {name: (amps[name][0] / mode_noise[name]) ** 2 for name in names}
         full = np.sqrt(np.mean(list(z2.values())))
         return float(min(np.sqrt(np.mean([v for k, v in z2.items() if k != name])) / full for name in names))
-    t, m, e = curves.mean_curve()
-    full = spectrum.amplitude_at(t, m, freq, weights=1 / e**2)
-    ratios = []
-    for name in names:
-        t, m, e = curves.mean_curve(exclude=name)
-        ratios.append(spectrum.amplitude_at(t, m, freq, weights=1 / e**2) / full if t.size > 2 else 0.0)
+    # the amplitude at freq of the mean curve with all modes and without each, in one direct sum
+    values, weights, counts = curves.leave_one_out()
+    cols = np.flatnonzero((counts > 2) | (np.arange(counts.size) == 0))
+    amp = np.zeros(counts.size)
+    amp[cols] = np.abs(spectrum.dft_columns(curves.times, values[:, cols], [freq], weights[:, cols])[0])
+    full = amp[0]
+    ratios = [amp[k] / full if counts[k] > 2 else 0.0 for k in range(1, counts.size)]
     return float(min(ratios))
 
 

@@ -98,25 +98,20 @@ def make_segments(time, segment_length=TIMEDELAYS["segment_length"], min_coverag
     if cadence is None:
         for i, c in enumerate(known):
             counts[i, 1:] = np.cumsum(np.abs(steps / c - 1.0) < CADENCE_TOLERANCE)
-    segments = []
-    for k in range(n_seg):
-        first, stop = int(bounds[k]), int(bounds[k + 1])
-        if cadence is not None:
-            step = cadence
-        elif stop - first >= 2:
-            n_steps = stop - first - 1
-            in_band = counts[:, stop - 1] - counts[:, first]
-            hit = np.flatnonzero(in_band >= n_steps // 2 + 1)
-            if hit.size:
-                step = known[int(hit[0])]
-            else:
-                step = snap_cadence(float(np.median(steps[first : stop - 1])))
-        else:
-            step = KEPLER_LC_CADENCE
-        needed = min_coverage * segment_length / step
-        if stop - first >= max(needed, 3):
-            segments.append(Segment(starts[k], starts[k] + segment_length, first, stop))
-    return segments
+    first, stop = bounds[:-1], bounds[1:]
+    n_points = stop - first
+    step = np.full(n_seg, KEPLER_LC_CADENCE if cadence is None else float(cadence))
+    if cadence is None:
+        multi = np.flatnonzero(n_points >= 2)
+        in_band = counts[:, stop[multi] - 1] - counts[:, first[multi]]
+        hit = in_band >= (n_points[multi] - 1) // 2 + 1
+        found = hit.any(axis=0)
+        step[multi[found]] = np.array(known)[np.argmax(hit[:, found], axis=0)]
+        for k in multi[~found]:
+            step[k] = snap_cadence(float(np.median(steps[first[k] : stop[k] - 1])))
+    needed = min_coverage * segment_length / step
+    keep = np.flatnonzero(n_points >= np.maximum(needed, 3))
+    return [Segment(starts[k], starts[k] + segment_length, int(first[k]), int(stop[k])) for k in keep]
 
 
 def fit_phases(time, flux, freqs, t_ref):
@@ -263,11 +258,20 @@ def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
         dt = np.swapaxes(design, 1, 2)
         normal = dt @ design
         rhs = (dt @ y[..., None])[..., 0]
-        eig = np.linalg.eigvalsh(normal)
-        direct = eig[:, 0] > eig[:, -1] / MAX_NORMAL_CONDITION
+        try:
+            inv_all = np.linalg.inv(normal)
+        except np.linalg.LinAlgError:  # an exactly singular segment: its condition from the eigenvalues
+            inv_all = None
+        if inv_all is not None:
+            # Frobenius condition number, an upper bound of the 2-norm one (so never more segments solved directly)
+            cond = np.linalg.norm(normal, axis=(1, 2)) * np.linalg.norm(inv_all, axis=(1, 2))
+            direct = np.isfinite(cond) & (cond < MAX_NORMAL_CONDITION)
+        else:
+            eig = np.linalg.eigvalsh(normal)
+            direct = eig[:, 0] > eig[:, -1] / MAX_NORMAL_CONDITION
         if direct.any():
             g, d = normal[direct], design[direct]
-            inv = np.linalg.inv(g)
+            inv = inv_all[direct] if inv_all is not None else np.linalg.inv(g)
             coef = np.linalg.solve(g, rhs[direct][..., None])[..., 0]
             resid = y[direct] - (d @ coef[..., None])[..., 0]
             n = count[rows][direct]
