@@ -243,15 +243,11 @@ def nonlinear_fit(time, values, freqs, amps, phases, t_ref, max_iter=20, tol=1e-
 
     residuals = {}  # the residuals of the last point evaluated (one block): those of the result
 
-    def evaluate(p):
-        """chi^2 at ``p`` and the normal equations there, in one pass over the blocks."""
+    def normal_equations(p, parts):
+        """J^T J and J^T r summed over the blocks, from each block's (slice, cos, sin, residuals)."""
         a = p[m : 2 * m]
-        chi2, jtj, jtr = 0.0, np.zeros((3 * m + 1, 3 * m + 1)), np.zeros(3 * m + 1)
-        for sl in blocks:
-            c, s, r = model_parts(p, sl)
-            if len(blocks) == 1:
-                residuals["p"], residuals["r"] = p, r
-            chi2 += r @ r
+        jtj, jtr = np.zeros((3 * m + 1, 3 * m + 1)), np.zeros(3 * m + 1)
+        for sl, c, s, r in parts:
             jac = np.empty((c.shape[0], 3 * m + 1))
             np.multiply(-s * a, w_dt[sl, None], out=jac[:, :m])
             jac[:, m : 2 * m] = c
@@ -259,24 +255,48 @@ def nonlinear_fit(time, values, freqs, amps, phases, t_ref, max_iter=20, tol=1e-
             jac[:, -1] = 1.0
             jtj += jac.T @ jac
             jtr += jac.T @ r
-        return chi2, jtj, jtr
+        return jtj, jtr
+
+    def evaluate(p):
+        """chi^2 at ``p``, and a function giving the normal equations there.
+
+        One block: its model is kept and the normal equations are formed only
+        if asked for (not for a rejected trial, nor for the last, converged,
+        point).  Several blocks: chi^2 and the normal equations in one pass,
+        so that no more than one block's Jacobian is held.
+        """
+        if len(blocks) == 1:
+            c, s, r = model_parts(p, blocks[0])
+            residuals["p"], residuals["r"] = p, r
+            chi2 = 0.0
+            chi2 += r @ r
+            return chi2, lambda: normal_equations(p, [(blocks[0], c, s, r)])
+        chi2, jtj, jtr = 0.0, 0.0, 0.0
+        for sl in blocks:
+            c, s, r = model_parts(p, sl)
+            chi2 += r @ r
+            block_jtj, block_jtr = normal_equations(p, [(sl, c, s, r)])
+            jtj, jtr = jtj + block_jtj, jtr + block_jtr
+        return chi2, lambda: (jtj, jtr)
 
     p = np.concatenate([freqs, amps, phases, [0.0]]).astype(float)
-    chi2, jtj, jtr = evaluate(p)
+    chi2, normal = evaluate(p)
+    jtj, jtr = normal()
     for _ in range(max_iter):
         step = linalg.solve(jtj, jtr, assume_a="pos")
         for _ in range(30):
             trial = p + step
-            chi2_t, jtj_t, jtr_t = evaluate(trial)
+            chi2_t, normal_t = evaluate(trial)
             if chi2_t <= chi2:
                 break
             step = 0.5 * step
         else:
             break
         converged = abs(chi2 - chi2_t) <= tol * chi2
-        p, chi2, jtj, jtr = trial, chi2_t, jtj_t, jtr_t
+        p, chi2 = trial, chi2_t
         if converged:
             break
+        jtj, jtr = normal_t()
     if residuals.get("p") is p:  # evaluated last (no rejected trial after it): its residuals
         r = residuals["r"]
     else:
