@@ -315,11 +315,30 @@ def recompute_mean_delays(delays: pd.DataFrame) -> pd.DataFrame:
     """The table with its ``mode == "mean"`` rows recomputed from the per-mode rows (same segments)."""
     modes = delays[delays["mode"] != "mean"]
     mean = delays[delays["mode"] == "mean"].set_index("time")
-    tau = modes.pivot(index="time", columns="mode", values="tau")
-    err = modes.pivot(index="time", columns="mode", values="tau_err")
-    m, e = weighted_mean_delay(tau.to_numpy(), err.to_numpy(), axis=1)
-    mean = mean.assign(tau=pd.Series(m, index=tau.index).reindex(mean.index).to_numpy(),
-                       tau_err=pd.Series(e, index=tau.index).reindex(mean.index).to_numpy())
+    label, time = modes["mode"].to_numpy(), modes["time"].to_numpy(dtype=float)
+    names = sorted(set(label)) if all(isinstance(v, str) for v in label) else None
+    times, row = np.unique(time, return_inverse=True)
+    col = np.searchsorted(np.array(names, dtype=object), label) if names is not None else None
+    if names is not None and np.unique(row * len(names) + col).size == row.size:
+        # the pivot of the per-mode rows (sorted times x sorted modes) as arrays
+        tau = np.full((times.size, len(names)), np.nan)
+        err = np.full((times.size, len(names)), np.nan)
+        tau[row, col] = modes["tau"].to_numpy(dtype=float)
+        err[row, col] = modes["tau_err"].to_numpy(dtype=float)
+        m, e = weighted_mean_delay(tau, err, axis=1)
+        at = mean.index.to_numpy(dtype=float)
+        if times.size:  # each mean row's segment in the pivot's index (NaN where no mode has it)
+            k = np.clip(np.searchsorted(times, at), 0, times.size - 1)
+            found = times[k] == at
+            mean = mean.assign(tau=np.where(found, m[k], np.nan), tau_err=np.where(found, e[k], np.nan))
+        else:
+            mean = mean.assign(tau=np.full(at.size, np.nan), tau_err=np.full(at.size, np.nan))
+    else:
+        tau = modes.pivot(index="time", columns="mode", values="tau")
+        err = modes.pivot(index="time", columns="mode", values="tau_err")
+        m, e = weighted_mean_delay(tau.to_numpy(), err.to_numpy(), axis=1)
+        mean = mean.assign(tau=pd.Series(m, index=tau.index).reindex(mean.index).to_numpy(),
+                           tau_err=pd.Series(e, index=tau.index).reindex(mean.index).to_numpy())
     out = pd.concat([modes, mean.reset_index()[delays.columns]], ignore_index=True)
     out.attrs.update(delays.attrs)
     return out

@@ -264,3 +264,22 @@ def test_segment_coverage_counts_each_segment_on_its_own_cadence():
                 if stop - first >= max(coverage * length / step, 3):
                     want.append((first, stop))
             assert [(s.first, s.stop) for s in got] == want
+
+
+def test_recomputed_mean_delays_are_the_weighted_mean_of_the_modes():
+    rng = np.random.default_rng(4)
+    t = np.arange(20) * 10.0 + 5.0
+    rows = [{"mode": m, "time": x, "tau": rng.normal(0, 5), "tau_err": rng.uniform(1, 3)}
+            for m in ("0", "1", "2") for x in t if not (m == "1" and x in (25.0, 95.0))]
+    rows += [{"mode": "mean", "time": x, "tau": 0.0, "tau_err": 1.0} for x in np.append(t, 300.0)]
+    delays = pd.DataFrame(rows).sample(frac=1.0, random_state=1).reset_index(drop=True)
+    out = timedelays.recompute_mean_delays(delays)
+    mean = out[out["mode"] == "mean"].set_index("time")
+    per_mode = delays[delays["mode"] != "mean"]
+    for x in t:
+        sel = per_mode[per_mode["time"] == x]
+        w = 1 / sel["tau_err"] ** 2
+        assert mean.loc[x, "tau"] == pytest.approx(float((w * sel["tau"]).sum() / w.sum()), rel=1e-12)
+        assert mean.loc[x, "tau_err"] == pytest.approx(float(1 / np.sqrt(w.sum())), rel=1e-12)
+    assert np.isnan(mean.loc[300.0, "tau"]) and np.isnan(mean.loc[300.0, "tau_err"])
+    assert len(out) == len(delays)
