@@ -38,6 +38,8 @@ noise_level
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 try:  # finufft is a declared dependency; the direct DFT still works without it
@@ -178,22 +180,27 @@ def _reduce(cycles: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-#: Grids of at most this many frequencies keep their NUFFT plan (:data:`_PLANS`) for the next
+#: Grids of at most this many frequencies keep their NUFFT plan (:data:`_THREAD`) for the next
 #: transform of the same time stamps: the prewhitening loop computes the spectrum of the
 #: residuals on one grid again and again, and making the plan (finufft's sort of the points and
-#: its FFT plan) cost as much as the transform itself.  The fine grid of such a plan is at most
-#: ~1.25 x 16 bytes a frequency (80 MB for the largest), :data:`_PLAN_SLOTS` of them at a time.
-_PLAN_MAX_FREQUENCIES = 4_000_000
+#: its FFT plan) cost as much as the transform itself.  The fine grid of such a plan is
+#: ~1.25 x 16 bytes a frequency (20 MB for the largest kept; a 4-year Kepler search grid has
+#: ~330,000 frequencies), :data:`_PLAN_SLOTS` of them at a time.
+_PLAN_MAX_FREQUENCIES = 1_000_000
 _PLAN_SLOTS = 2
-#: The plans kept: (n_freq, eps, nthreads, upsampfac, fmin, df, dt copy) -> (plan, phase factors); newest last.
-_PLANS: list = []
+#: The plans kept, per thread (a finufft plan must not run in two threads at once):
+#: (n_freq, eps, nthreads, upsampfac, fmin, df), dt copy, (plan, phase factors, points); newest last.
+_THREAD = threading.local()
 
 
 def _planned(dt: np.ndarray, fmin: float, df: float, n_freq: int, eps: float, nthreads: int, upsampfac: float):
     """A finufft type-1 plan with the points of ``dt`` set, and the strengths' phase factors, reused when kept."""
-    for k, (key, dt_kept, value) in enumerate(_PLANS):
+    if not hasattr(_THREAD, "plans"):
+        _THREAD.plans = []
+    plans = _THREAD.plans
+    for k, (key, dt_kept, value) in enumerate(plans):
         if key == (n_freq, eps, nthreads, upsampfac, fmin, df) and dt_kept.shape == dt.shape and np.array_equal(dt_kept, dt):
-            _PLANS.append(_PLANS.pop(k))
+            plans.append(plans.pop(k))
             return value
     h = n_freq // 2
     dt = np.array(dt, dtype=np.float64)  # our own copy: the plan keeps a reference to its points
@@ -204,8 +211,8 @@ def _planned(dt: np.ndarray, fmin: float, df: float, n_freq: int, eps: float, nt
     plan.setpts(x)
     value = (plan, factors, x)
     if n_freq <= _PLAN_MAX_FREQUENCIES:
-        _PLANS.append(((n_freq, eps, nthreads, upsampfac, fmin, df), dt, value))
-        del _PLANS[:-_PLAN_SLOTS]
+        plans.append(((n_freq, eps, nthreads, upsampfac, fmin, df), dt, value))
+        del plans[:-_PLAN_SLOTS]
     return value
 
 
