@@ -8,6 +8,8 @@ the data labelled long_period_candidate, a straight-line drift never a
 detection, and the published binary KIC 9651065 found at its period.
 """
 
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -15,6 +17,7 @@ from conftest import load_magnitude_lightcurve, published_modes
 
 from phasemod import detection, orbit, timedelays
 from phasemod.config import defaults
+from phasemod.detection.search import running_median
 from phasemod.photometry import spectrum
 
 SEG = 10.0
@@ -310,3 +313,16 @@ def test_kic9651065_is_a_binary_at_its_published_period():
     assert row["status"] == "binary", row["reason"]
     assert row["peak_period"] == pytest.approx(272.4, rel=0.03)
     assert row["n_spurious"] == 0 and row["consistency_p"] > 0.01
+
+
+def test_running_median_is_numpy_nanmedian_of_the_windows_bit_for_bit():
+    rng = np.random.default_rng(5)
+    for size, half, holes in [(715, 100, 0.05), (50, 3, 0.3), (7, 10, 0.0), (40, 2, 0.9), (1, 1, 0.0)]:
+        v = rng.rayleigh(size=size)
+        v[rng.random(size) < holes] = np.nan
+        v[: min(5, size)] = np.nan if holes > 0.5 else v[: min(5, size)]
+        padded = np.pad(v, half, constant_values=np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
+            want = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=1)
+        assert np.array_equal(running_median(v, half), want, equal_nan=True), (size, half, holes)
