@@ -20,7 +20,7 @@ from phasemod.constants import KEPLER_LC_CADENCE
 from phasemod.photometry.cadence import snap_cadence
 from phasemod.photometry.frequencies import sinusoids
 from phasemod.timedelays.periodicity import dominant_period
-from phasemod.timedelays.segments import SEGMENT_BLOCK_ROWS, measure_time_delays
+from phasemod.timedelays.segments import TRIG_CACHE_POINTS, measure_time_delays
 
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 TIMEDELAYS = defaults("timedelays")
@@ -194,7 +194,7 @@ def adaptive_time_delays(
         (:func:`~phasemod.timedelays.segments.trig_columns`), kept between the
         segment lengths tried and between calls on the same ``time`` and
         ``t_ref``; by default a new one for light curves of at most
-        :data:`~phasemod.timedelays.segments.SEGMENT_BLOCK_ROWS` points (none
+        :data:`~phasemod.timedelays.segments.TRIG_CACHE_POINTS` points (none
         for longer ones, whose columns would not fit that bound).
 
     Returns
@@ -211,7 +211,7 @@ def adaptive_time_delays(
 
     amps = np.ones(freqs.size) if amplitudes is None else np.asarray(amplitudes, dtype=float)
     others = partners if partners is not None and len(partners) else None
-    cache = columns if columns is not None else ({} if np.size(time) <= SEGMENT_BLOCK_ROWS else None)
+    cache = columns if columns is not None else ({} if np.size(time) <= TRIG_CACHE_POINTS else None)
     waves = {}  # the subtracted picks' cosines, for every segment length tried
 
     def measure(length, subset=None):

@@ -17,7 +17,7 @@ from phasemod.constants import DAY
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.photometry.frequencies import extract_frequencies, phase_modulation_sidelobes
 from phasemod.timedelays import adaptive_time_delays, apply_noise_model, fitted_partners, remove_beat_signals
-from phasemod.timedelays.segments import SEGMENT_BLOCK_ROWS
+from phasemod.timedelays.segments import TRIG_CACHE_POINTS
 
 __all__ = ["NoModes", "find_modes", "partners_and_sidelobes", "harmonic_amplitudes", "orbit_sidelobes", "neighbours", "delay_curve",
            "modulated_sinusoids",
@@ -356,7 +356,7 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
 
     subtract = unused & ~sidelobe
     # the modes' cosines and sines on these time stamps, shared by both passes and every segment length
-    columns = {} if time.size <= SEGMENT_BLOCK_ROWS else None
+    columns = {} if time.size <= TRIG_CACHE_POINTS else None
     f_used, a_used, p_used = (used[c].to_numpy(float) for c in ("frequency", "amplitude", "phase"))
     delays, info = adaptive_time_delays(
         time, flux, f_used, t_ref, p_used, segment_length=seg, min_coverage=opts["min_coverage"],

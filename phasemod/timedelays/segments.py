@@ -37,6 +37,8 @@ __all__ = [
     "measure_time_delays",
     "trig_columns",
     "fit_segments",
+    "SEGMENT_BLOCK_ROWS",
+    "TRIG_CACHE_POINTS",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -157,8 +159,13 @@ def fit_phases(time, flux, freqs, t_ref):
 
 
 #: Points of the light curve whose segment fits are done at once (stacked, padded to the longest
-#: segment): bounds the memory of :func:`fit_segments` whatever the length of the light curve.
-SEGMENT_BLOCK_ROWS = 131_072
+#: segment): bounds the memory of :func:`fit_segments` (~10 MB of design for 20 frequencies)
+#: whatever the length of the light curve.
+SEGMENT_BLOCK_ROWS = 32_768
+#: Light curves of at most this many points keep their frequencies' cosines and sines for every
+#: segment length tried (:func:`trig_columns`; 16 bytes a point and frequency, ~20 MB for a
+#: Kepler star and 20 frequencies); longer ones compute them block by block.
+TRIG_CACHE_POINTS = 131_072
 
 #: Largest condition number of a segment's normal matrix ``D^T D`` solved directly.  Its
 #: solution then differs from the SVD least squares of :func:`fit_phases` by at most about
