@@ -100,8 +100,9 @@ def sinusoids(time, freqs, amps, phases, t_ref, cache=None):
         todo = [k for k in dict.fromkeys(keys) if k not in cache]
         if todo:
             f_new, p_new = (np.array(x, dtype=float) for x in zip(*todo))
-            cos = np.cos(TWO_PI * np.multiply.outer(time - t_ref, f_new) + p_new)
-            cache.update({k: np.ascontiguousarray(cos[:, j]) for j, k in enumerate(todo)})
+            # one row per pick: (t - t_ref) nu = nu (t - t_ref), the same numbers as the columns below
+            cos = np.cos(TWO_PI * np.multiply.outer(f_new, time - t_ref) + p_new[:, None])
+            cache.update({k: cos[j] for j, k in enumerate(todo)})
         design = np.empty((time.size, len(keys)))
         for j, k in enumerate(keys):
             design[:, j] = cache[k]

@@ -36,6 +36,7 @@ __all__ = [
     "recompute_mean_delays",
     "measure_time_delays",
     "trig_columns",
+    "segment_means",
     "fit_segments",
     "SEGMENT_BLOCK_ROWS",
     "TRIG_CACHE_POINTS",
@@ -186,13 +187,30 @@ def trig_columns(time, freqs, t_ref, cache=None):
     todo = [f for f in dict.fromkeys(freqs.tolist()) if cache is None or f not in cache]
     new = {}
     if todo:
-        arg = TWO_PI * np.multiply.outer(time - t_ref, np.array(todo))
+        # one row per frequency (nu (t - t_ref) = (t - t_ref) nu: the numbers of fit_phases' columns)
+        arg = TWO_PI * np.multiply.outer(np.array(todo), time - t_ref)
         cos, sin = np.cos(arg), np.sin(arg)
-        new = {f: (np.ascontiguousarray(cos[:, k]), np.ascontiguousarray(sin[:, k])) for k, f in enumerate(todo)}
+        new = {f: (cos[k], sin[k]) for k, f in enumerate(todo)}
         if cache is not None:
             cache.update(new)
     source = new if cache is None else cache
     return [source[f] for f in freqs.tolist()]
+
+
+def segment_means(values, segments) -> np.ndarray:
+    """Mean of ``values`` over each segment's points: ``values[first:stop].mean()``, bit for bit.
+
+    Segments of one length are averaged together (rows of a 2-d array: numpy sums each row
+    as it sums the 1-d slice).
+    """
+    values = np.asarray(values, dtype=float)
+    first = np.array([s.first for s in segments], dtype=np.int64)
+    count = np.array([s.n_points for s in segments], dtype=np.int64)
+    out = np.empty(first.size)
+    for n in np.unique(count):
+        rows = np.flatnonzero(count == n)
+        out[rows] = values[first[rows, None] + np.arange(n)].mean(axis=1)
+    return out
 
 
 def fit_segments(time, flux, segments, freqs, t_ref, columns=None):
@@ -405,9 +423,7 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
     n_seg, m = len(segments), freqs.size
     extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
     fitted = np.concatenate([freqs, extra])
-    mids = np.empty(n_seg)
-    for k, seg in enumerate(segments):
-        mids[k] = time[seg.first : seg.stop].mean()
+    mids = segment_means(time, segments)
     cols = trig_columns(time, fitted, t_ref, columns) if columns is not None else None
     a, ph, ph_err = fit_segments(time, flux, segments, fitted, t_ref, cols)
     amp, dphi_err = a[:, :m], ph_err[:, :m]
