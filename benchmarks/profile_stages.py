@@ -77,7 +77,7 @@ def run_batch(targets: pd.DataFrame, config: dict, workdir: Path, profile: dict 
         return det, lim, cells, st
 
     det, lim, cells, status = timed("detect", detect)
-    timed("figures", lambda: stages.figures_batch(lim, cells, workdir / "figures"))
+    timed("figures", lambda: stages.figures_batch(lim, cells, workdir / "figures", detections=det, config=config))
     cands, fit_status = timed("fit", lambda: stages.fit_batch(
         delays, det, status, config, chains_dir=workdir / "chains", figures_dir=workdir / "orbits",
         simulated_rvs=rvs))
