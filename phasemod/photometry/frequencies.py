@@ -127,12 +127,13 @@ def _design(time, freqs, t_ref, cache=None):
     design = np.empty((time.size, 2 * m + 1), order="F")
     todo = [k for k, f in enumerate(freqs) if cache is None or f not in cache]
     if todo:
-        arg = TWO_PI * np.multiply.outer(time - t_ref, freqs[todo])
-        cos, sin = np.cos(arg), np.sin(arg)
-        for col, k in enumerate(todo):
-            design[:, k], design[:, m + k] = cos[:, col], sin[:, col]
+        dt = time - t_ref
+        for k in todo:  # each column written in place, contiguously (nu dt = dt nu: the same numbers)
+            arg = TWO_PI * (freqs[k] * dt)
+            np.cos(arg, out=design[:, k])
+            np.sin(arg, out=design[:, m + k])
             if cache is not None:
-                cache[freqs[k]] = (cos[:, col], sin[:, col])
+                cache[freqs[k]] = (design[:, k].copy(), design[:, m + k].copy())
     for k in set(range(m)) - set(todo):
         design[:, k], design[:, m + k] = cache[freqs[k]]
     design[:, -1] = 1.0
