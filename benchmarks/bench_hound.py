@@ -46,6 +46,7 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_survey import survey_targets  # noqa: E402
 
+import phasemod  # noqa: E402
 from phasemod.config import defaults, settings  # noqa: E402
 from phasemod.photometry import filtering, frequencies  # noqa: E402
 from phasemod.simulate import simulate_star  # noqa: E402
@@ -94,6 +95,7 @@ def single_stars():
 
 def survey_stars(n: int, repeats: int, save: Path | None, compare: Path | None):
     """The survey's stages, star by star: the least CPU (and wall) seconds of ``repeats`` runs, per stage."""
+    print(f"phasemod from {Path(phasemod.__file__).parent}")
     config = settings({"seed": 42})
     targets = survey_targets(n + 1, population="realistic")
     cpu = {s: {} for s in STAGES}
