@@ -26,6 +26,8 @@ Usage::
     .venv/bin/python benchmarks/bench_coverage.py run --out DIR --label before --budget 2400
     .venv/bin/python benchmarks/bench_coverage.py refit --out DIR --label after --budget 1800
     .venv/bin/python benchmarks/bench_coverage.py table --out DIR [--labels before,after]
+    .venv/bin/python benchmarks/bench_coverage.py compare --out DIR --like before \
+        --worker base:/tmp/fitbase --worker new [--worker new_b1000::fit.n_burn=1000]
 
 ``run`` simulates stars 0, 1, 2, ... (skipping those done; ``--start`` and
 ``--step`` split them between processes sharing one ``--out``) until ``--n`` or
@@ -44,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -176,7 +179,7 @@ def simulate_one(seed: int, index: int, config: dict, folder: Path) -> dict:
 def fit_one(star: dict, delays: pd.DataFrame, config: dict, label: str) -> dict:
     """Fit one detected star's delays as the survey does; pulls and coverage flags."""
     row = {"target": star["target"], "label": label}
-    clock = time.perf_counter()
+    clock, cpu = time.perf_counter(), time.process_time()
     try:
         choice = fit_target(delays, config["fit"], seed=int(config["seed"]), target=star["target"],
                             m1=float(config["m1"]))
@@ -185,7 +188,8 @@ def fit_one(star: dict, delays: pd.DataFrame, config: dict, label: str) -> dict:
                    ess_min=float(fit["ess_min"]), pulsators=int(fit.get("pulsators", 1)),
                    chi2_red=float(fit["chi2_red"]), p_longer_than_data=bool(fit["p_longer_than_data"]),
                    jitter=float(fit.get("jitter", np.nan)), error_scale=float(fit.get("error_scale", np.nan)),
-                   n_steps=int(choice.result.sampler.chains.shape[1]), message=str(fit["fit_message"])[:300],
+                   n_steps=int(choice.result.sampler.chains.shape[1]),
+                   n_burn=int(choice.result.sampler.n_burn), message=str(fit["fit_message"])[:300],
                    e_consistent_with_zero=bool(choice.result.flags.get("e_consistent_with_zero", False)))
         for name in ELEMENTS:
             row[f"{name}_fit"] = float(fit[name])
@@ -193,6 +197,7 @@ def fit_one(star: dict, delays: pd.DataFrame, config: dict, label: str) -> dict:
     except Exception as exc:  # noqa: BLE001 - a failed fit is a result too
         row.update(failed=True, reason=f"{type(exc).__name__}: {exc}")
     row["fit_s"] = time.perf_counter() - clock
+    row["fit_cpu_s"] = time.process_time() - cpu
     return row
 
 
@@ -273,6 +278,66 @@ def cmd_refit(args) -> None:
               f"conv {f.get('converged')} {f['fit_s']:.1f}s", flush=True)
 
 
+def cmd_worker(args) -> None:
+    """Fit the stars named on stdin, one JSON row per line on stdout (for ``compare``)."""
+    out = Path(args.out)
+    config = _config(args.set)
+    stars = _read(out / "stars.jsonl")
+    print(json.dumps({"ready": True}), flush=True)
+    for line in sys.stdin:
+        target = line.strip()
+        if target:
+            delays = pd.read_parquet(out / "delays" / f"{target}.parquet")
+            print(json.dumps(fit_one(stars[target], delays, config, args.label), default=float), flush=True)
+
+
+def cmd_compare(args) -> None:
+    """Fit the same stars with several codes or settings, interleaved star by star.
+
+    Each ``--worker LABEL[:PYTHONPATH[:SET;SET...]]`` is a process of its own
+    (``PYTHONPATH`` a checkout of another commit, e.g. ``git worktree add``),
+    numba and BLAS on one thread; every star goes to all of them in turn (the
+    order reversed every other star) after one warm-up fit each, so that on a
+    shared machine all see the same load.  CPU seconds per fit are
+    ``time.process_time`` of the fit alone; rows go to ``fits_<LABEL>.jsonl``.
+    """
+    import os
+    import subprocess
+
+    out = Path(args.out)
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1")
+    targets = list(_read(out / f"fits_{args.like}.jsonl"))[: args.n]
+    workers = []
+    for spec in args.worker:
+        label, path, sets = (spec.split(":", 2) + ["", ""])[:3]
+        cmd = [sys.executable, str(Path(__file__).resolve()), "worker", "--out", str(out), "--label", label]
+        for item in filter(None, sets.split(";")):
+            cmd += ["--set", item]
+        wenv = dict(env, PYTHONPATH=path) if path else env
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=wenv)
+        proc.stdout.readline()
+        workers.append((label, proc, out / f"fits_{label}.jsonl"))
+
+    def fit(proc, target):
+        proc.stdin.write(target + "\n")
+        proc.stdin.flush()
+        return json.loads(proc.stdout.readline())
+
+    for _, proc, _ in workers:  # numba caches loaded, first-call costs paid
+        fit(proc, targets[0])
+    for i, target in enumerate(targets):
+        for label, proc, path in (workers if i % 2 == 0 else workers[::-1]):
+            row = fit(proc, target)
+            row["load1"] = os.getloadavg()[0]
+            _append(path, row)
+            print(f"{target} {label} CPU {row['fit_cpu_s']:.2f} s conv {row.get('converged')} "
+                  f"steps {row.get('n_steps')}", flush=True)
+    for _, proc, _ in workers:
+        proc.stdin.close()
+        proc.wait()
+
+
 def coverage_table(stars: pd.DataFrame, fits: dict, span: float = 1470.0) -> pd.DataFrame:
     """Coverage and median pulls per label and element: all fits, those whose P is within 5 per cent of the
     truth (:data:`phasemod.validation.scoring.PERIOD_TOLERANCE`, as the validation report), split at P = span."""
@@ -295,6 +360,9 @@ def coverage_table(stars: pd.DataFrame, fits: dict, span: float = 1470.0) -> pd.
                 row[f"{name} 2s"] = float(np.mean(np.abs(p) < 2)) if p.size else np.nan
                 row[f"{name} med"] = float(np.median(p)) if p.size else np.nan
             row["median fit s"] = float(s["fit_s"].median()) if len(s) else np.nan
+            if "fit_cpu_s" in s:
+                row["median fit CPU s"] = float(s["fit_cpu_s"].median()) if len(s) else np.nan
+                row["p95 fit CPU s"] = float(s["fit_cpu_s"].quantile(0.95)) if len(s) else np.nan
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -336,13 +404,17 @@ def cmd_table(args) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
-    for name in ("run", "refit", "table"):
+    for name in ("run", "refit", "table", "compare", "worker"):
         p = sub.add_parser(name)
         p.add_argument("--out", required=True)
-        if name != "table":
+        if name in ("run", "refit", "worker"):
             p.add_argument("--label", required=True)
             p.add_argument("--budget", type=float, default=2400.0, help="stop starting new stars after [s]")
             p.add_argument("--set", action="append", help="section.key=value (YAML value), e.g. fit.jitter=false")
+        if name == "compare":
+            p.add_argument("--like", required=True, help="fit the stars this label fitted, in its order")
+            p.add_argument("--worker", action="append", required=True, help="LABEL[:PYTHONPATH[:SET;SET...]]")
+            p.add_argument("--n", type=int, default=None, help="only the first N of those stars")
         if name == "run":
             p.add_argument("--n", type=int, default=100000)
             p.add_argument("--seed", type=int, default=SEED)
@@ -354,7 +426,8 @@ def main(argv=None) -> int:
         if name == "table":
             p.add_argument("--labels")
     args = parser.parse_args(argv)
-    {"run": cmd_run, "refit": cmd_refit, "table": cmd_table}[args.cmd](args)
+    {"run": cmd_run, "refit": cmd_refit, "table": cmd_table, "compare": cmd_compare,
+     "worker": cmd_worker}[args.cmd](args)
     return 0
 
 

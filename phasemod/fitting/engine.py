@@ -278,8 +278,8 @@ def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_step
         x = chains[:, :, names.index(name)]
         if name in CIRCULAR:
             x = centre_circular(x, CIRCULAR[name])
-        rhat[name] = mcmc.split_rhat(x)
-        ess[name] = min(mcmc.ess_bulk(x), mcmc.ess_tail(x))
+        rhat[name], bulk, tail = mcmc.diagnose(x)
+        ess[name] = min(bulk, tail)
     nongating = getattr(problem, "nongating", ())
     gating = [n for n in rhat if (resolved or n not in ANGLES) and n not in nongating]
     rhat_max = max([res.rhat_max] + [rhat[n] for n in gating])
@@ -410,8 +410,9 @@ def fit_orbit(
     n_chains : int, optional
         Number of chains (>= 2).
     n_steps : int, optional
-        Production steps per chain before the first convergence check (and per
-        extension).
+        Production steps per chain before the first convergence check (and the
+        longest extension: each adds what the ESS so far says is missing,
+        :func:`phasemod.fitting.mcmc.sample`).
     n_burn : int, optional
         Burn-in steps per chain (pilot blocks).
     max_steps : int, optional

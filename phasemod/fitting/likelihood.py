@@ -89,28 +89,70 @@ __all__ = [
 # --------------------------------------------------------------------------
 # Compiled kernels
 # --------------------------------------------------------------------------
-@numba.njit(cache=True, inline="always")
-def _kepler_reduced(m, e):
-    """(E, sin E, cos E) with E - e sin E = m, for m in [-pi, pi].
+#: A Halley step below this [rad] ends the iteration: the cubic convergence has then put E within
+#: ~50 x 1e-18 rad of the root (the error constant f''^2 / 4 f'^2 - f''' / 6 f' stays below ~50 for
+#: e <= 0.99), and sin E, cos E are carried over that last step by a third-order Taylor update.
+_KEPLER_TOL = 1e-6
 
-    Halley's iteration from Danby's start ``E0 = m + 0.85 e sign(m)``.  Once a
-    step is below 1e-8 the cubic convergence has put E at machine precision,
-    and sin E, cos E are carried over that last step by a second-order Taylor
-    update instead of being recomputed (a third faster; error ~1e-25).
+#: A solution at a nearby mean anomaly starts the next one (:func:`_kepler_near`) when the
+#: extrapolated change of E is below this [rad]; else Danby's start.
+_NEAR = 0.1
+
+
+#: Below this offset [rad] from a neighbouring solution, sin and cos are that solution's rotated by
+#: the offset (:func:`_rotate`) instead of recomputed.
+_ROTATE = 0.1
+
+
+@numba.njit(cache=True, inline="always")
+def _rotate(s0, c0, d):
+    """(sin(E0 + d), cos(E0 + d)) from sin E0, cos E0 for |d| <= 0.1: sin d and cos d from their
+    series to d^9 and d^10 (truncation below 3e-19)."""
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+@numba.njit(cache=True, inline="always")
+def _halley(m, e, ecc, n_iter):
+    """Halley's iteration of E - e sin E = m from ``ecc``: (E, sin E, cos E, converged).
+
+    sin and cos are computed at the start; after a step below :data:`_ROTATE`
+    they are carried to the new iterate by :func:`_rotate` (no sine or cosine).
     """
-    ecc = m + 0.85 * e * (1.0 if m > 0.0 else -1.0 if m < 0.0 else 0.0)
-    for _ in range(60):
-        s = np.sin(ecc)
-        c = np.cos(ecc)
+    s = np.sin(ecc)
+    c = np.cos(ecc)
+    for _ in range(n_iter):
         f = ecc - e * s - m
         fp = 1.0 - e * c
         step = f / fp
         step = f / (fp - 0.5 * step * e * s)
         ecc -= step
-        if abs(step) < 1e-8:
+        if abs(step) < _KEPLER_TOL:
             h = 0.5 * step * step
-            return ecc, s * (1.0 - h) - c * step, c * (1.0 - h) + s * step
-    return ecc, np.sin(ecc), np.cos(ecc)
+            g = step * (1.0 - step * step / 6.0)
+            return ecc, s * (1.0 - h) - c * g, c * (1.0 - h) + s * g, True
+        if abs(step) < _ROTATE:
+            s, c = _rotate(s, c, -step)
+        else:
+            s = np.sin(ecc)
+            c = np.cos(ecc)
+    return ecc, np.sin(ecc), np.cos(ecc), False
+
+
+@numba.njit(cache=True, inline="always")
+def _kepler_reduced(m, e):
+    """(E, sin E, cos E) with E - e sin E = m, for m in [-pi, pi].
+
+    Halley's iteration from Danby's start ``E0 = m + 0.85 e sign(m)``, until a
+    step is below :data:`_KEPLER_TOL` (E then at machine precision; sin E and
+    cos E carried over that last step by a Taylor update instead of being
+    recomputed).
+    """
+    ecc = m + 0.85 * e * (1.0 if m > 0.0 else -1.0 if m < 0.0 else 0.0)
+    ecc, s, c, _ = _halley(m, e, ecc, 60)
+    return ecc, s, c
 
 
 @numba.njit(cache=True, inline="always")
@@ -121,9 +163,60 @@ def _kepler(m, e):
     return ecc + TWO_PI * wraps, s, c
 
 
+@numba.njit(cache=True, inline="always")
+def _kepler_near(m, e, m0, e0, s0, c0):
+    """:func:`_kepler` at m, started from the solution (E0, sin E0, cos E0) at a nearby m0.
+
+    The start is E0 + dE with dE the second-order Taylor step in m
+    (dE/dm = 1 / (1 - e cos E), d^2E/dm^2 = -e sin E (dE/dm)^3); when that step is
+    large, or the iteration does not settle in a few steps, Danby's start
+    (:func:`_kepler`) instead.  Same root, same stopping rule: only the number
+    of iterations changes.
+    """
+    dm = m - m0
+    d1 = 1.0 / (1.0 - e * c0)
+    step = dm * d1
+    if abs(step) < _NEAR:
+        ecc, s, c, ok = _halley(m, e, e0 + step - 0.5 * dm * dm * e * s0 * d1 * d1 * d1, 6)
+        if ok:
+            return ecc, s, c
+    return _kepler(m, e)
+
+
+@numba.njit(cache=True, inline="always")
+def _kepler_rotate(m, e, m0, e0, s0, c0):
+    """:func:`_kepler_near` for a solution (E0, sin E0, cos E0) at m0 close to m (a segment's start
+    from the previous segment's end): Halley's iteration from the same start, with sin and cos of each
+    iterate E0's rotated by the change of E (:func:`_rotate`), so no sine or cosine is computed;
+    :func:`_kepler_near` if a change exceeds :data:`_ROTATE` or the iteration does not settle."""
+    dm = m - m0
+    d1 = 1.0 / (1.0 - e * c0)
+    d = dm * d1 - 0.5 * dm * dm * e * s0 * d1 * d1 * d1
+    if abs(d) < _ROTATE:
+        ecc = e0 + d
+        s, c = _rotate(s0, c0, d)
+        for _ in range(4):
+            f = ecc - e * s - m
+            fp = 1.0 - e * c
+            step = f / fp
+            step = f / (fp - 0.5 * step * e * s)
+            if abs(step) < _KEPLER_TOL:
+                h = 0.5 * step * step
+                g = step * (1.0 - step * step / 6.0)
+                return ecc - step, s * (1.0 - h) - c * g, c * (1.0 - h) + s * g
+            if abs(step) > _ROTATE:
+                break
+            ecc -= step
+            s, c = _rotate(s, c, -step)
+    return _kepler_near(m, e, m0, e0, s0, c0)
+
+
 @numba.njit(cache=True)
 def _segment_mean_point(tc, half, porb, e, tp, sqrt_1me2):
-    """Means of (cos E - e) and sqrt(1 - e^2) sin E over [tc - half, tc + half]."""
+    """Means of (cos E - e) and sqrt(1 - e^2) sin E over [tc - half, tc + half], both ends from Danby's start.
+
+    The point-by-point reference of :func:`segment_means_kernel` (tests).
+    """
     phase = (tc - tp) / porb
     phase -= np.floor(phase + 0.5)  # centre mean anomaly in [-pi, pi): full precision far from t_p
     lc = TWO_PI * phase
@@ -141,13 +234,97 @@ def _segment_mean_point(tc, half, porb, e, tp, sqrt_1me2):
 
 
 @numba.njit(cache=True)
+def segment_means_kernel(t, half, porb, e, tp, with_partials, out):
+    """Segment means of (cos E - e) and sqrt(1 - e^2) sin E at every t, and their partials.
+
+    ``out[i]`` = (C, S, dC/dl, dS/dl, dC/d(dl), dS/d(dl), dC/de, dS/de) with l the
+    centre mean anomaly and dl the half-width in mean anomaly (columns 2-7 only
+    when ``with_partials``).  Each segment's start is solved from the previous
+    segment's end (:func:`_kepler_near`; in time order they lie close
+    together) and its end from its start.  The partials are exact:
+    d/d(end) of int cos E dl is cos E at that end, and at fixed l
+    ``d/de int cos E dl = -int sin^2 E dE``, ``d/de int sin E dl = int sin E cos E dE``
+    (dl = (1 - e cos E) dE, dE/de = sin E / (1 - e cos E)).
+    """
+    sq = np.sqrt(1.0 - e * e)
+    have = False
+    m_prev = e_prev = s_prev = c_prev = 0.0
+    n_prev = 0.0
+    for i in range(t.size):
+        phase = (t[i] - tp) / porb
+        n_wrap = np.floor(phase + 0.5)
+        lc = TWO_PI * (phase - n_wrap)  # centre mean anomaly in [-pi, pi): full precision far from t_p
+        dl = TWO_PI * half[i] / porb
+        if dl < _MIN_HALF_WIDTH:  # the delay at the centre
+            _, s, c = _kepler_reduced(lc, e)
+            out[i, 0], out[i, 1] = c - e, sq * s
+            if with_partials:
+                den = 1.0 / (1.0 - e * c)
+                out[i, 2], out[i, 3] = -s * den, sq * c * den
+                out[i, 4], out[i, 5] = 0.0, 0.0
+                out[i, 6] = -s * s * den - 1.0
+                out[i, 7] = -e / sq * s + sq * c * s * den
+            have = False
+            continue
+        la, lb = lc - dl, lc + dl
+        if have:  # the previous segment's end, in this point's frame of whole orbits
+            shift = TWO_PI * (n_prev - n_wrap)
+            ea, sa, ca = _kepler_rotate(la, e, m_prev + shift, e_prev + shift, s_prev, c_prev)
+        else:
+            ea, sa, ca = _kepler(la, e)
+        eb, sb, cb = _kepler_near(lb, e, la, ea, sa, ca)
+        have, m_prev, e_prev, s_prev, c_prev, n_prev = True, lb, eb, sb, cb, n_wrap
+        # int cos E dl = sin E - e (E/2 + sin E cos E / 2); int sin E dl = -cos E - e sin^2 E / 2
+        scb, sca = sb * cb, sa * ca
+        int_cos = (sb - sa) - 0.5 * e * ((eb - ea) + (scb - sca))
+        int_sin = (ca - cb) - 0.5 * e * (sb * sb - sa * sa)
+        inv = 0.5 / dl
+        mc, ms = int_cos * inv, int_sin * inv
+        out[i, 0], out[i, 1] = mc - e, sq * ms
+        if with_partials:
+            out[i, 2], out[i, 3] = (cb - ca) * inv, sq * (sb - sa) * inv
+            out[i, 4], out[i, 5] = (cb + ca) * inv - mc / dl, sq * ((sb + sa) * inv - ms / dl)
+            out[i, 6] = -0.5 * ((eb - ea) - (scb - sca)) * inv - 1.0
+            out[i, 7] = -e / sq * ms + sq * 0.5 * (sb * sb - sa * sa) * inv
+
+
+@numba.njit(cache=True, fastmath={"nsz", "arcp", "contract", "reassoc"})
 def orbit_model_kernel(t, half, porb, asini, e, varpi, tp, out):
-    """Segment-mean delay of eq 3 [s] at every t (half-widths ``half`` [d]) into ``out``."""
+    """Segment-mean delay of eq 3 [s] at every t (half-widths ``half`` [d]) into ``out``.
+
+    As :func:`segment_means_kernel` (each segment end solved from its neighbour's), without partials.
+    Compiled with the fast-math flags that change only the rounding (reassociation, fused
+    multiply-add, reciprocals; not the NaN / infinity rules): ~10 per cent faster, results
+    within 1e-11 s of the point-by-point solution (tests).
+    """
     sin_w, cos_w = np.sin(varpi), np.cos(varpi)
     sq = np.sqrt(1.0 - e * e)
+    have = False
+    m_prev = e_prev = s_prev = c_prev = 0.0
+    n_prev = 0.0
     for i in range(t.size):
-        c, s = _segment_mean_point(t[i], half[i], porb, e, tp, sq)
-        out[i] = -asini * (c * sin_w + s * cos_w)
+        phase = (t[i] - tp) / porb
+        n_wrap = np.floor(phase + 0.5)
+        lc = TWO_PI * (phase - n_wrap)  # centre mean anomaly in [-pi, pi): full precision far from t_p
+        dl = TWO_PI * half[i] / porb
+        if dl < _MIN_HALF_WIDTH:  # the delay at the centre
+            _, s, c = _kepler_reduced(lc, e)
+            out[i] = -asini * ((c - e) * sin_w + sq * s * cos_w)
+            have = False
+            continue
+        la, lb = lc - dl, lc + dl
+        if have:
+            shift = TWO_PI * (n_prev - n_wrap)
+            ea, sa, ca = _kepler_rotate(la, e, m_prev + shift, e_prev + shift, s_prev, c_prev)
+        else:
+            ea, sa, ca = _kepler(la, e)
+        eb, sb, cb = _kepler_near(lb, e, la, ea, sa, ca)
+        have, m_prev, e_prev, s_prev, c_prev, n_prev = True, lb, eb, sb, cb, n_wrap
+        # int cos E dl = sin E - e (E/2 + sin E cos E / 2); int sin E dl = -cos E - e sin^2 E / 2
+        int_cos = (sb - sa) - 0.5 * e * ((eb - ea) + (sb * cb - sa * ca))
+        int_sin = (ca - cb) - 0.5 * e * (sb * sb - sa * sa)
+        inv = 0.5 / dl
+        out[i] = -asini * ((int_cos * inv - e) * sin_w + sq * int_sin * inv * cos_w)
 
 
 @numba.njit(cache=True)
@@ -203,6 +380,48 @@ def loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, var
         b1 += w * u * r
         rr += w * r * r
         logvar -= np.log(w)
+    if use_gradient:
+        det = s0 * s2u - s1 * s1
+        c00, c01, c11 = s2u / det, -s1 / det, s0 / det
+        m0 = c00 * b0 + c01 * b1
+        m1 = c01 * b0 + c11 * b1
+        chi2_min = rr - (b0 * m0 + b1 * m1)
+        log_det, k = np.log(det), 2.0
+    else:
+        c00, c01, c11 = 1.0 / s0, 0.0, 0.0
+        m0, m1 = b0 / s0, 0.0
+        chi2_min = rr - b0 * m0
+        log_det, k = np.log(s0), 1.0
+    lin[0], lin[1], lin[2], lin[3], lin[4] = m0, m1, c00, c01, c11
+    return -0.5 * (chi2_min + logvar + (t.size - k) * LN_TWO_PI + log_det)
+
+
+@numba.njit(cache=True, fastmath={"nsz", "arcp", "contract", "reassoc"})
+def loglike_marginal_weighted_kernel(t, tau, w0, log_var0, half, t_ref, porb, asini, e, varpi, tp, scale,
+                                     use_gradient, work, lin):
+    """:func:`loglike_marginal_scaled_kernel` without jitter, from precomputed weights.
+
+    ``w0 = 1 / sigma_i^2`` and ``log_var0 = sum ln sigma_i^2`` do not depend on
+    the orbit: with variance ``(k sigma_i)^2`` every weight is ``w0 / k^2`` and
+    ``sum ln V_i = n ln k^2 + log_var0``, so no division or logarithm per point.
+    """
+    orbit_model_kernel(t, half, porb, asini, e, varpi, tp, work)
+    k2 = scale * scale
+    s0 = s1 = s2u = b0 = b1 = rr = 0.0
+    for i in range(t.size):
+        w = w0[i]
+        u = t[i] - t_ref
+        r = tau[i] - work[i]
+        wu = w * u
+        s0 += w
+        s1 += wu
+        s2u += wu * u
+        b0 += w * r
+        b1 += wu * r
+        rr += w * r * r
+    inv = 1.0 / k2
+    s0, s1, s2u, b0, b1, rr = s0 * inv, s1 * inv, s2u * inv, b0 * inv, b1 * inv, rr * inv
+    logvar = t.size * np.log(k2) + log_var0
     if use_gradient:
         det = s0 * s2u - s1 * s1
         c00, c01, c11 = s2u / det, -s1 / det, s0 / det

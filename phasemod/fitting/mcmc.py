@@ -15,9 +15,10 @@ rate into 0.15-0.50.  Here, in addition:
 * convergence is checked on every run with the rank-normalised split R-hat and
   the bulk and tail effective sample sizes of Vehtari et al. (2021, Bayesian
   Analysis 16, 667; ESS by Geyer's initial monotone sequence).  Production is
-  extended in blocks until R-hat < ``rhat_target`` and ESS >= ``ess_target``
-  or ``max_steps`` is reached; a run that stops short is flagged
-  ``converged=False`` — never silently reported.
+  extended until R-hat < ``rhat_target`` and ESS >= ``ess_target`` or
+  ``max_steps`` is reached, each extension as long as the ESS so far says is
+  needed (:func:`_extension`: at most ``n_steps``, at least a fifth of it); a
+  run that stops short is flagged ``converged=False`` — never silently reported.
 
 Random numbers come only from the ``numpy.random.Generator`` passed in (use
 :func:`phasemod.seeding.target_rng`), so a run is reproducible.
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from scipy import special, stats
 
@@ -44,6 +46,7 @@ __all__ = [
     "split_rhat",
     "ess_bulk",
     "ess_tail",
+    "diagnose",
     "effective_sample_size",
     "autocorrelation",
     "centre_periodic",
@@ -374,7 +377,8 @@ def sample(
         Source of all random numbers.
     n_steps : int, optional
         Production steps per chain before the first convergence check; also
-        the size of each extension.
+        the longest extension (each is as long as the smallest ESS so far says
+        is missing, :func:`_extension`, at least a fifth of ``n_steps``).
     n_burn : int, optional
         Burn-in steps per chain, split into ``n_pilot`` blocks; more blocks
         (up to 3 n_pilot) run if the last block's acceptance lies outside
@@ -521,8 +525,9 @@ def sample(
     # run (at most ``max_readapt`` times; the steps count towards ``max_steps``).
     parts, lp_parts, blob_parts, acc_total, n_done, n_spent, readapted = [], [], [], np.zeros(n_chains), 0, 0, 0
     move_acc = {"gaussian": [], "de": []}
+    n_next = int(n_steps)
     while True:
-        n_block = min(int(n_steps), max_steps - n_spent)
+        n_block = min(n_next, max_steps - n_spent)
         chains, lps, acc, blobs, rates = _run(log_prob, x, prod_cov, n_block, rng, lp, blob, mixture, archive,
                                               de_fraction, periodic)
         for key in move_acc:
@@ -537,22 +542,35 @@ def sample(
         n_spent += n_block
         all_chains = np.concatenate(parts, axis=1)
         centred = centre_periodic(all_chains, periodic)
-        rhat = np.array([split_rhat(centred[:, :, j]) for j in range(ndim)])
-        bulk = np.array([ess_bulk(centred[:, :, j]) for j in range(ndim)])
-        tail = np.array([ess_tail(centred[:, :, j]) for j in range(ndim)])
-        d_rhat, d_ess = {}, {}
         extra = dict(derived(all_chains)) if derived is not None else {}
         if blob_derived is not None and blob_parts[0] is not None:
             extra.update(blob_derived(np.concatenate(blob_parts, axis=1)))
-        for name, values in extra.items():
-            d_rhat[name] = split_rhat(values)
-            d_ess[name] = min(ess_bulk(values), ess_tail(values))
-        worst_rhat = max([np.max(rhat[gate], initial=1.0)] + list(d_rhat.values()))
-        worst_ess = min([np.min(bulk[gate], initial=np.inf), np.min(tail[gate], initial=np.inf)]
-                        + list(d_ess.values()))
-        converged = bool(worst_rhat < rhat_target and worst_ess >= ess_target)
-        if converged or n_spent >= max_steps:
-            break
+        # the gating quantities one by one, stopping at the first that fails (the full set is
+        # diagnosed only for a run that may end here: converged, or at max_steps)
+        seen = {}
+        failed_ess = None
+        if n_spent < max_steps:
+            for key in [j for j in gate] + list(extra):
+                seen[key] = diagnose(centred[:, :, key] if isinstance(key, (int, np.integer)) else extra[key])
+                r, b, t = seen[key]
+                if not (r < rhat_target and min(b, t) >= ess_target):
+                    failed_ess = min(b, t)
+                    break
+        if failed_ess is None:
+            rhat, bulk, tail = np.array([seen[j] if j in seen else diagnose(centred[:, :, j])
+                                         for j in range(ndim)]).reshape(ndim, 3).T
+            d_rhat, d_ess = {}, {}
+            for name, values in extra.items():
+                r, b, t = seen[name] if name in seen else diagnose(values)
+                d_rhat[name], d_ess[name] = r, min(b, t)
+            worst_rhat = max([np.max(rhat[gate], initial=1.0)] + list(d_rhat.values()))
+            worst_ess = min([np.min(bulk[gate], initial=np.inf), np.min(tail[gate], initial=np.inf)]
+                            + list(d_ess.values()))
+            converged = bool(worst_rhat < rhat_target and worst_ess >= ess_target)
+            if converged or n_spent >= max_steps:
+                break
+            failed_ess = worst_ess
+        n_next = _extension(n_done, failed_ess, ess_target, int(n_steps))
         if readapted < max_readapt and max_steps - n_spent >= n_steps + block \
                 and not _settled(centred.reshape(-1, ndim), prod_cov / scale**2, ndim):
             readapted += 1
@@ -566,6 +584,7 @@ def sample(
             prod_cov = scale**2 * base
             parts, lp_parts, blob_parts, acc_total, n_done = [], [], [], np.zeros(n_chains), 0
             move_acc = {"gaussian": [], "de": []}
+            n_next = int(n_steps)
     all_rhat = dict(zip([names[k] for k in gate], rhat[gate]), **d_rhat)
     worst = max(all_rhat, key=all_rhat.get)
     if converged:
@@ -599,6 +618,26 @@ def sample(
         readaptations=readapted,
         gate=gate,
     )
+
+
+#: Shortest extension of an unconverged production run, as a fraction of ``n_steps``.
+MIN_EXTENSION = 0.2
+
+
+def _extension(n_done, ess, ess_target, n_steps):
+    """Steps per chain to add to an unconverged production run of ``n_done`` steps, smallest ESS ``ess``.
+
+    ESS grows in proportion to the steps of a chain that has reached its
+    target distribution, so ``n_done * ess_target / ess`` steps in all are
+    expected to meet the target; 10 per cent more than that, at least
+    :data:`MIN_EXTENSION` x ``n_steps`` (R-hat may be what failed) and at most
+    ``n_steps`` (an ESS far below target says little about the steps needed).
+    """
+    lo = max(int(np.ceil(MIN_EXTENSION * n_steps)), 1)
+    if not np.isfinite(ess) or ess <= 0:
+        return n_steps
+    want = int(np.ceil(1.1 * n_done * ess_target / ess)) - n_done
+    return int(min(max(want, lo), n_steps))
 
 
 def _settled(flat, base, ndim, factor=2.0):
@@ -643,9 +682,31 @@ def _split(chains):
     return np.concatenate([chains[:, :half], chains[:, -half:]], axis=0)
 
 
+def _average_ranks(x):
+    """1-based ranks of a 1-D array, ties given their average rank (``scipy.stats.rankdata``, "average").
+
+    One unstable sort (ties share one rank, so their order does not matter): about 4 times faster.
+    """
+    n = x.size
+    order = np.argsort(x)
+    s = x[order]
+    first = np.empty(n, dtype=bool)
+    first[:1] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    ends = np.append(starts[1:], n)
+    ranks = np.empty(n)
+    ranks[order] = np.repeat(0.5 * (starts + ends + 1), ends - starts)
+    return ranks
+
+
 def _rank_normalise(chains):
     """Normal scores of the pooled ranks (average ranks for ties), Blom's offset 3/8."""
-    ranks = stats.rankdata(chains, method="average", axis=None)
+    flat = np.asarray(chains, dtype=float).ravel()
+    if np.isnan(flat).any():  # rankdata's NaN rules
+        ranks = stats.rankdata(flat, method="average")
+    else:
+        ranks = _average_ranks(flat)
     z = special.ndtri((ranks - 0.375) / (ranks.size + 0.25))
     return z.reshape(np.shape(chains))
 
@@ -691,35 +752,20 @@ def autocorrelation(x):
     return acov / acov[0] if acov[0] > 0 else np.zeros(n)
 
 
-def effective_sample_size(chains):
-    """ESS of (M, N) chains: multi-chain autocorrelation + Geyer's initial monotone sequence.
-
-    ``rho_t = 1 - (W - mean_m acov_m(t)) / var_plus`` combines the chains'
-    autocovariances with the between-chain variance (so unmixed chains get a
-    small ESS); the sum of rho runs over pairs ``rho_{2k} + rho_{2k+1}`` while
-    they stay positive, made monotone (Geyer 1992), plus the last positive
-    even term: the estimator of Stan and ArviZ (Vehtari et al. 2021), which
-    the tests check number for number.
-    """
-    chains = np.atleast_2d(np.asarray(chains, dtype=float))
-    m, n = chains.shape
-    if n < 4:
-        return float(m * n)
-    if np.max(chains) - np.min(chains) < np.finfo(float).resolution:
-        return float(m * n)  # constant chains: nothing to correlate
-    acov = np.empty((m, n))
+def _autocovariances(chains):
+    """(M, N) chains -> (M, N) biased autocovariances of each chain (one batched FFT)."""
+    n = chains.shape[1]
     size = 1 << int(np.ceil(np.log2(2 * n)))
-    for j in range(m):
-        x = chains[j] - chains[j].mean()
-        f = np.fft.rfft(x, size)
-        acov[j] = np.fft.irfft(f * np.conj(f), size)[:n] / n
-    mean_var = acov[:, 0].mean() * n / (n - 1.0)
-    var_plus = mean_var * (n - 1.0) / n
-    if m > 1:
-        var_plus += np.var(chains.mean(axis=1), ddof=1)
-    if var_plus <= 0:
-        return float(m * n)
-    rho = 1.0 - (mean_var - acov.mean(axis=0)) / var_plus
+    x = chains - chains.mean(axis=1, keepdims=True)
+    f = np.fft.rfft(x, size, axis=1)
+    return np.fft.irfft(f * np.conj(f), size, axis=1)[:, :n] / n
+
+
+@numba.njit(cache=True)
+def _geyer_tau(rho):
+    """Integrated autocorrelation time of the combined autocorrelations ``rho`` (length >= 4):
+    Geyer's initial positive sequence, made monotone, plus the last positive even term."""
+    n = rho.size
     out = np.zeros(n)
     out[0], out[1] = 1.0, rho[1]
     even, odd = 1.0, rho[1]
@@ -737,8 +783,37 @@ def effective_sample_size(chains):
         if out[t + 1] + out[t + 2] > out[t - 1] + out[t]:
             out[t + 1] = out[t + 2] = 0.5 * (out[t - 1] + out[t])
         t += 2
-    tau = -1.0 + 2.0 * np.sum(out[: max_t + 1]) + np.sum(out[max_t + 1 : max_t + 2])
-    tau = max(tau, 1.0 / np.log10(m * n))  # Stan's cap against antithetic overestimates
+    total = 0.0
+    for k in range(max_t + 1):
+        total += out[k]
+    return -1.0 + 2.0 * total + (out[max_t + 1] if max_t + 1 < n else 0.0)
+
+
+def effective_sample_size(chains):
+    """ESS of (M, N) chains: multi-chain autocorrelation + Geyer's initial monotone sequence.
+
+    ``rho_t = 1 - (W - mean_m acov_m(t)) / var_plus`` combines the chains'
+    autocovariances with the between-chain variance (so unmixed chains get a
+    small ESS); the sum of rho runs over pairs ``rho_{2k} + rho_{2k+1}`` while
+    they stay positive, made monotone (Geyer 1992), plus the last positive
+    even term: the estimator of Stan and ArviZ (Vehtari et al. 2021), which
+    the tests check number for number.
+    """
+    chains = np.atleast_2d(np.asarray(chains, dtype=float))
+    m, n = chains.shape
+    if n < 4:
+        return float(m * n)
+    if np.max(chains) - np.min(chains) < np.finfo(float).resolution:
+        return float(m * n)  # constant chains: nothing to correlate
+    acov = _autocovariances(chains)
+    mean_var = acov[:, 0].mean() * n / (n - 1.0)
+    var_plus = mean_var * (n - 1.0) / n
+    if m > 1:
+        var_plus += np.var(chains.mean(axis=1), ddof=1)
+    if var_plus <= 0:
+        return float(m * n)
+    rho = 1.0 - (mean_var - acov.mean(axis=0)) / var_plus
+    tau = max(_geyer_tau(rho), 1.0 / np.log10(m * n))  # Stan's cap against antithetic overestimates
     return float(m * n / tau)
 
 
@@ -747,11 +822,26 @@ def ess_bulk(chains):
     return effective_sample_size(_rank_normalise(_split(chains)))
 
 
+def _ess_tail_split(split):
+    """:func:`ess_tail` of chains already split."""
+    lo, hi = np.quantile(split, 0.05), np.quantile(split, 0.95)
+    return min(effective_sample_size((split <= lo).astype(float)),
+               effective_sample_size((split <= hi).astype(float)))
+
+
 def ess_tail(chains):
     """Tail effective sample size: the smaller ESS of the 5 and 95 per cent quantile indicators."""
+    return _ess_tail_split(_split(chains))
+
+
+def diagnose(chains):
+    """(:func:`split_rhat`, :func:`ess_bulk`, :func:`ess_tail`) of one parameter's (M, N) chains.
+
+    The same numbers as the three functions, with the split chains and their
+    normal scores computed once for all three.
+    """
     split = _split(chains)
-    out = []
-    for q in (0.05, 0.95):
-        ind = (split <= np.quantile(split, q)).astype(float)
-        out.append(effective_sample_size(ind))
-    return min(out)
+    z = _rank_normalise(split)
+    folded = np.abs(split - np.median(split))
+    rhat = max(_rhat_plain(z), _rhat_plain(_rank_normalise(folded)))
+    return rhat, effective_sample_size(z), _ess_tail_split(split)

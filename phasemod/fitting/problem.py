@@ -40,6 +40,7 @@ from phasemod.fitting.likelihood import (
     DelayData,
     loglike_marginal_kernel,
     loglike_marginal_scaled_kernel,
+    loglike_marginal_weighted_kernel,
     loglike_scaled_kernel,
     orbit_model_kernel,
     rv_loglike_marginal_kernel,
@@ -231,11 +232,13 @@ def rv_k_factor(porb, e):
 # --------------------------------------------------------------------------
 @numba.njit(cache=True)
 def _log_post_kernel(theta, free, template, t, tau, err, half, t_ref, bounds, marginal, use_gradient,
-                     out, blobs):
-    """ln posterior (up to a constant) of each row of ``theta``; blobs get (tau0, grad) conditionals."""
-    work = np.empty(t.size)
-    lin = np.zeros(5)
-    full = template.copy()
+                     out, blobs, w0, log_var0, work, lin, full):
+    """ln posterior (up to a constant) of each row of ``theta``; blobs get (tau0, grad) conditionals.
+
+    ``w0 = 1 / err^2`` and ``log_var0 = sum ln err^2`` (fixed by the data) serve the rows without
+    jitter; ``work`` (len(t)), ``lin`` (5) and ``full`` (a copy of ``template``) are scratch space.
+    """
+    full[:] = template
     for c in range(theta.shape[0]):
         for j in range(free.size):
             full[free[j]] = theta[c, j]
@@ -262,8 +265,13 @@ def _log_post_kernel(theta, free, template, t, tau, err, half, t_ref, bounds, ma
         if bounds[7] < 0.5:
             log_jac -= np.log(asini + bounds[8])
         if marginal:
-            out[c] = log_jac + loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi,
-                                                              tp, scale, jitter, use_gradient, work, lin)
+            if jitter == 0.0:
+                ll = loglike_marginal_weighted_kernel(t, tau, w0, log_var0, half, t_ref, porb, asini, e, varpi,
+                                                      tp, scale, use_gradient, work, lin)
+            else:
+                ll = loglike_marginal_scaled_kernel(t, tau, err, half, t_ref, porb, asini, e, varpi, tp, scale,
+                                                    jitter, use_gradient, work, lin)
+            out[c] = log_jac + ll
             for k in range(5):
                 blobs[c, k] = lin[k]
         else:
@@ -400,8 +408,12 @@ class OrbitProblem:
         out = np.empty(theta.shape[0])
         blobs = np.zeros((theta.shape[0], 5))
         d = self.data
-        _log_post_kernel(theta, self.free, self.template, d.time, d.tau, d.tau_err, d.half_window, d.t_ref,
-                         self.bounds, self.marginal, self.gradient, out, blobs)
+        if getattr(self, "_scratch", None) is None or self._scratch[0] is not d:  # fixed by the data: once
+            self._scratch = (d, d.half_window, 1.0 / d.tau_err**2, float(np.sum(np.log(d.tau_err**2))),
+                             np.empty(d.n), np.zeros(5), self.template.copy())
+        _, half, w0, log_var0, work, lin, full = self._scratch
+        _log_post_kernel(theta, self.free, self.template, d.time, d.tau, d.tau_err, half, d.t_ref,
+                         self.bounds, self.marginal, self.gradient, out, blobs, w0, log_var0, work, lin, full)
         return (out, blobs) if self.marginal else out
 
     def derived(self, ch):

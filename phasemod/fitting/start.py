@@ -38,7 +38,7 @@ import numpy as np
 from scipy import optimize
 
 from phasemod.fitting import pm2
-from phasemod.fitting.likelihood import DelayData, RVData, orbit_model_kernel
+from phasemod.fitting.likelihood import DelayData, RVData, orbit_model_kernel, segment_means_kernel
 from phasemod.fitting.problem import (
     ERROR_SCALE_RANGE,
     ESC,
@@ -258,6 +258,52 @@ def _q_model(q, data: DelayData, e_max):
     return out + tau0 + grad * (data.time - data.t_ref)
 
 
+@numba.njit(cache=True)
+def _q_model_jac_kernel(q, t, half, t_ref, e_max, seg, model, jac):
+    """Model delays [s] of a least-squares vector (as :func:`_q_model`) and their exact Jacobian.
+
+    ``jac[i, k]`` = d model_i / d q_k for q = (P, asini, x, y, psi, tau0, gradient), from the
+    segment means and their partials (:func:`phasemod.fitting.likelihood.segment_means_kernel`):
+    with l = 2 pi (t - t_ref) / P - varpi + psi the centre mean anomaly, dl = 2 pi half / P,
+    e = x^2 + y^2 and varpi = atan2(y, x).  Where e is clipped below e_max (as in :func:`_q_model`)
+    it is held there: only varpi moves with x and y.
+    """
+    porb, asini, x, y, psi, tau0, grad = q[0], q[1], q[2], q[3], q[4], q[5], q[6]
+    e = x * x + y * y
+    clipped = e >= e_max
+    if clipped:
+        f = np.sqrt((e_max - 1e-9) / e)
+        x, y, e = x * f, y * f, e_max - 1e-9
+    varpi = np.arctan2(y, x)
+    tp = t_ref + (varpi - psi) / TWO_PI * porb
+    segment_means_kernel(t, half, porb, e, tp, True, seg)
+    sw, cw = np.sin(varpi), np.cos(varpi)
+    if clipped:
+        de_dx = de_dy = 0.0
+    else:
+        de_dx, de_dy = 2.0 * x, 2.0 * y
+    dw_dx = -y / e if e > 1e-300 else 0.0
+    dw_dy = x / e if e > 1e-300 else 0.0
+    for i in range(t.size):
+        c, s = seg[i, 0], seg[i, 1]
+        shape = c * sw + s * cw
+        g_l = seg[i, 2] * sw + seg[i, 3] * cw
+        g_dl = seg[i, 4] * sw + seg[i, 5] * cw
+        g_e = seg[i, 6] * sw + seg[i, 7] * cw
+        u = t[i] - t_ref
+        dl = TWO_PI * half[i] / porb
+        d_w = -asini * ((c * cw - s * sw) - g_l)
+        d_e = -asini * g_e
+        model[i] = -asini * shape + tau0 + grad * u
+        jac[i, 0] = asini * (g_l * TWO_PI * u / (porb * porb) + g_dl * dl / porb)
+        jac[i, 1] = -shape
+        jac[i, 2] = d_e * de_dx + d_w * dw_dx
+        jac[i, 3] = d_e * de_dy + d_w * dw_dy
+        jac[i, 4] = -asini * g_l
+        jac[i, 5] = 1.0
+        jac[i, 6] = u
+
+
 def least_squares(q0, data: DelayData, prob: OrbitProblem, err):
     """Weighted least squares from q0 (P and gradient held if not free). Returns (q, chi2, J).
 
@@ -284,8 +330,19 @@ def least_squares(q0, data: DelayData, prob: OrbitProblem, err):
     def resid(p):
         return (data.tau - _q_model(full(p), data, prob.e_max)) / err
 
+    seg, model, jac_q = np.empty((data.n, 8)), np.empty(data.n), np.empty((data.n, 7))
+    inv_err = -1.0 / err
+
+    def jacobian(p):  # exact: one pass over the segments instead of 1 + (free parameters) models
+        _q_model_jac_kernel(full(p), data.time, data.half_window, data.t_ref, prob.e_max, seg, model, jac_q)
+        out = jac_q[:, free] * inv_err[:, None]
+        if free[0] and not prob.porb_min <= p[0] <= prob.porb_max:
+            out[:, 0] = 0.0  # P clipped to its range
+        return out
+
     try:
-        sol = optimize.least_squares(resid, q0[free], method="lm", x_scale="jac", max_nfev=20 * free.sum())
+        sol = optimize.least_squares(resid, q0[free], jac=jacobian, method="lm", x_scale="jac",
+                                     max_nfev=20 * free.sum())
     except ValueError:
         return q0, np.inf, None
     q = full(sol.x)
