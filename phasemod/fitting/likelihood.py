@@ -212,7 +212,7 @@ def _kepler_rotate(m, e, m0, e0, s0, c0):
 
 
 @numba.njit(cache=True)
-def _segment_mean_point(tc, half, porb, e, tp, sqrt_1me2):
+def segment_mean_point(tc, half, porb, e, tp, sqrt_1me2):
     """Means of (cos E - e) and sqrt(1 - e^2) sin E over [tc - half, tc + half], both ends from Danby's start.
 
     The point-by-point reference of :func:`segment_means_kernel` (tests).

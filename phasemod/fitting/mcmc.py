@@ -17,7 +17,7 @@ rate into 0.15-0.50.  Here, in addition:
   Analysis 16, 667; ESS by Geyer's initial monotone sequence).  Production is
   extended until R-hat < ``rhat_target`` and ESS >= ``ess_target`` or
   ``max_steps`` is reached, each extension as long as the ESS so far says is
-  needed (:func:`_extension`: at most ``n_steps``, at least a fifth of it); a
+  needed (:func:`extension_steps`: at most ``n_steps``, at least a fifth of it); a
   run that stops short is flagged ``converged=False`` — never silently reported.
 
 Random numbers come only from the ``numpy.random.Generator`` passed in (use
@@ -378,7 +378,7 @@ def sample(
     n_steps : int, optional
         Production steps per chain before the first convergence check; also
         the longest extension (each is as long as the smallest ESS so far says
-        is missing, :func:`_extension`, at least a fifth of ``n_steps``).
+        is missing, :func:`extension_steps`, at least a fifth of ``n_steps``).
     n_burn : int, optional
         Burn-in steps per chain, split into ``n_pilot`` blocks; more blocks
         (up to 3 n_pilot) run if the last block's acceptance lies outside
@@ -570,7 +570,7 @@ def sample(
             if converged or n_spent >= max_steps:
                 break
             failed_ess = worst_ess
-        n_next = _extension(n_done, failed_ess, ess_target, int(n_steps))
+        n_next = extension_steps(n_done, failed_ess, ess_target, int(n_steps))
         if readapted < max_readapt and max_steps - n_spent >= n_steps + block \
                 and not _settled(centred.reshape(-1, ndim), prod_cov / scale**2, ndim):
             readapted += 1
@@ -624,7 +624,7 @@ def sample(
 MIN_EXTENSION = 0.2
 
 
-def _extension(n_done, ess, ess_target, n_steps):
+def extension_steps(n_done, ess, ess_target, n_steps):
     """Steps per chain to add to an unconverged production run of ``n_done`` steps, smallest ESS ``ess``.
 
     ESS grows in proportion to the steps of a chain that has reached its
@@ -682,7 +682,7 @@ def _split(chains):
     return np.concatenate([chains[:, :half], chains[:, -half:]], axis=0)
 
 
-def _average_ranks(x):
+def average_ranks(x):
     """1-based ranks of a 1-D array, ties given their average rank (``scipy.stats.rankdata``, "average").
 
     One unstable sort (ties share one rank, so their order does not matter): about 4 times faster.
@@ -706,7 +706,7 @@ def _rank_normalise(chains):
     if np.isnan(flat).any():  # rankdata's NaN rules
         ranks = stats.rankdata(flat, method="average")
     else:
-        ranks = _average_ranks(flat)
+        ranks = average_ranks(flat)
     z = special.ndtri((ranks - 0.375) / (ranks.size + 0.25))
     return z.reshape(np.shape(chains))
 

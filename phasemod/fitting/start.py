@@ -244,7 +244,7 @@ def _to_q(porb, asini, e, varpi, phi_p, tau0, gradient):
     return np.array([porb, asini, r * np.cos(varpi), r * np.sin(varpi), psi, tau0, gradient])
 
 
-def _q_model(q, data: DelayData, e_max):
+def q_model(q, data: DelayData, e_max):
     """Model delays [s] of a least-squares vector (e clipped below e_max)."""
     porb, asini, x, y, psi, tau0, grad = q
     e = x * x + y * y
@@ -259,13 +259,13 @@ def _q_model(q, data: DelayData, e_max):
 
 
 @numba.njit(cache=True)
-def _q_model_jac_kernel(q, t, half, t_ref, e_max, seg, model, jac):
-    """Model delays [s] of a least-squares vector (as :func:`_q_model`) and their exact Jacobian.
+def q_model_jac_kernel(q, t, half, t_ref, e_max, seg, model, jac):
+    """Model delays [s] of a least-squares vector (as :func:`q_model`) and their exact Jacobian.
 
     ``jac[i, k]`` = d model_i / d q_k for q = (P, asini, x, y, psi, tau0, gradient), from the
     segment means and their partials (:func:`phasemod.fitting.likelihood.segment_means_kernel`):
     with l = 2 pi (t - t_ref) / P - varpi + psi the centre mean anomaly, dl = 2 pi half / P,
-    e = x^2 + y^2 and varpi = atan2(y, x).  Where e is clipped below e_max (as in :func:`_q_model`)
+    e = x^2 + y^2 and varpi = atan2(y, x).  Where e is clipped below e_max (as in :func:`q_model`)
     it is held there: only varpi moves with x and y.
     """
     porb, asini, x, y, psi, tau0, grad = q[0], q[1], q[2], q[3], q[4], q[5], q[6]
@@ -310,7 +310,7 @@ def least_squares(q0, data: DelayData, prob: OrbitProblem, err):
     Levenberg-Marquardt (MINPACK) without box constraints, which is several
     times faster here than a bounded trust-region method; the bounds act inside
     the model instead: P is clipped to its range, e to below e_max (in
-    :func:`_q_model`), and a negative amplitude is the same orbit with
+    :func:`q_model`), and a negative amplitude is the same orbit with
     varpi + pi, folded back at the end.
     """
     free = np.array([prob.porb_fixed is None, True, True, True, True, True, prob.gradient])
@@ -328,13 +328,13 @@ def least_squares(q0, data: DelayData, prob: OrbitProblem, err):
         return q
 
     def resid(p):
-        return (data.tau - _q_model(full(p), data, prob.e_max)) / err
+        return (data.tau - q_model(full(p), data, prob.e_max)) / err
 
     seg, model, jac_q = np.empty((data.n, 8)), np.empty(data.n), np.empty((data.n, 7))
     inv_err = -1.0 / err
 
     def jacobian(p):  # exact: one pass over the segments instead of 1 + (free parameters) models
-        _q_model_jac_kernel(full(p), data.time, data.half_window, data.t_ref, prob.e_max, seg, model, jac_q)
+        q_model_jac_kernel(full(p), data.time, data.half_window, data.t_ref, prob.e_max, seg, model, jac_q)
         out = jac_q[:, free] * inv_err[:, None]
         if free[0] and not prob.porb_min <= p[0] <= prob.porb_max:
             out[:, 0] = 0.0  # P clipped to its range
@@ -452,7 +452,7 @@ def noise_start(best, data: DelayData, prob: OrbitProblem):
     refitted at the inflated errors.  Returns ``best``.
     """
     n_par = 6 + int(prob.gradient) - int(prob.porb_fixed is not None)
-    resid = data.tau - _q_model(best["q"], data, prob.e_max)
+    resid = data.tau - q_model(best["q"], data, prob.e_max)
     best["error_scale"] = 1.0
     if prob.error_scale:  # the scale that makes chi^2 = dof (errors too large or too small alike)
         lo, hi = ERROR_SCALE_RANGE

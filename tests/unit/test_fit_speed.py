@@ -42,7 +42,7 @@ def test_warm_started_model_equals_the_point_by_point_solution():
         for porb, asini, e, varpi, tp in _orbits(rng, 300):
             likelihood.orbit_model_kernel(tt, hh, porb, asini, e, varpi, tp, got)
             sq = np.sqrt(1 - e * e)
-            ref = np.array([likelihood._segment_mean_point(tt[i], hh[i], porb, e, tp, sq)
+            ref = np.array([likelihood.segment_mean_point(tt[i], hh[i], porb, e, tp, sq)
                             for i in range(t.size)])
             want = -asini * (ref[:, 0] * np.sin(varpi) + ref[:, 1] * np.cos(varpi))
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * asini)
@@ -94,15 +94,15 @@ def test_least_squares_jacobian_equals_central_differences():
         e = min(e, 0.95)
         q = np.array([porb, asini, np.sqrt(e) * np.cos(varpi), np.sqrt(e) * np.sin(varpi),
                       rng.uniform(-3, 3), 2.0, 0.01])
-        start._q_model_jac_kernel(q, d.time, d.half_window, d.t_ref, 0.99, buf, model, jac)
-        np.testing.assert_allclose(model, start._q_model(q, d, 0.99), rtol=0, atol=1e-10 * asini)
+        start.q_model_jac_kernel(q, d.time, d.half_window, d.t_ref, 0.99, buf, model, jac)
+        np.testing.assert_allclose(model, start.q_model(q, d, 0.99), rtol=0, atol=1e-10 * asini)
         fd = np.empty_like(jac)
         for j in range(7):
             h = 1e-7 * abs(q[j]) if j < 2 else 1e-5 * max(abs(q[j]), 0.1)
             hi, lo = q.copy(), q.copy()
             hi[j] += h
             lo[j] -= h
-            fd[:, j] = (start._q_model(hi, d, 0.99) - start._q_model(lo, d, 0.99)) / (2 * h)
+            fd[:, j] = (start.q_model(hi, d, 0.99) - start.q_model(lo, d, 0.99)) / (2 * h)
         tol = 1e-4 * np.max(np.abs(fd), axis=0) + 1e-9  # per column: the differences' own error
         assert np.all(np.abs(jac - fd) <= tol), (porb, e, np.max(np.abs(jac - fd), axis=0) / tol)
 
@@ -123,11 +123,11 @@ def test_diagnose_equals_the_three_diagnostics():
 
 
 def test_extension_follows_the_ess():
-    assert mcmc._extension(2500, 200.0, 400, 2500) == 2500  # far short: at most n_steps more
-    assert mcmc._extension(2500, 300.0, 400, 2500) == int(np.ceil(1.1 * 2500 * 400 / 300)) - 2500
-    assert mcmc._extension(2500, 380.0, 400, 2500) == 500  # at least a fifth of n_steps
-    assert mcmc._extension(2500, 900.0, 400, 2500) == 500  # R-hat failed: the shortest extension
-    assert mcmc._extension(2500, np.nan, 400, 2500) == 2500
+    assert mcmc.extension_steps(2500, 200.0, 400, 2500) == 2500  # far short: at most n_steps more
+    assert mcmc.extension_steps(2500, 300.0, 400, 2500) == int(np.ceil(1.1 * 2500 * 400 / 300)) - 2500
+    assert mcmc.extension_steps(2500, 380.0, 400, 2500) == 500  # at least a fifth of n_steps
+    assert mcmc.extension_steps(2500, 900.0, 400, 2500) == 500  # R-hat failed: the shortest extension
+    assert mcmc.extension_steps(2500, np.nan, 400, 2500) == 2500
 
 
 def test_average_ranks_equal_scipy():
@@ -138,4 +138,4 @@ def test_average_ranks_equal_scipy():
         x = rng.standard_normal(int(rng.integers(1, 3000)))
         if k % 2:
             x = np.round(x, int(rng.integers(0, 3)))  # many ties
-        np.testing.assert_array_equal(mcmc._average_ranks(x), stats.rankdata(x, method="average"))
+        np.testing.assert_array_equal(mcmc.average_ranks(x), stats.rankdata(x, method="average"))
