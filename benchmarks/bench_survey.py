@@ -67,6 +67,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import subprocess
 import sys
 import time
@@ -157,25 +158,39 @@ def _vm_hwm_mb(pid: int) -> float:
     return float("nan")
 
 
-def run_survey(targets_csv: Path, results: Path, cores: int, batch_size: int) -> dict:
-    """Run snakemake on the targets; returns wall time [s] and scheduler peak memory [MB]."""
-    cmd = [sys.executable, "-m", "snakemake", "all", "--cores", str(cores), "--config",
+def _own_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) a live process has used itself, not its children (nan if gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def run_survey(targets_csv: Path, results: Path, cores: int, batch_size: int, extra: str = "") -> dict:
+    """Run snakemake on the targets; returns wall time [s], scheduler peak memory [MB] and CPU [s].
+
+    ``extra``: more snakemake options (e.g. ``"--scheduler ilp"`` against the profile's).
+    """
+    cmd = [sys.executable, "-m", "snakemake", "all", "--cores", str(cores), *shlex.split(extra), "--config",
            f"targets={targets_csv}", f"results={results}", f"batch_size={batch_size}"]
     log = open(results / "bench_snakemake.log", "w")
     epoch = time.time()
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
-    hwm = 0.0
+    hwm, scheduler_cpu = 0.0, float("nan")
     while proc.poll() is None:
-        value = _vm_hwm_mb(proc.pid)
+        value, cpu = _vm_hwm_mb(proc.pid), _own_cpu_s(proc.pid)
         if np.isfinite(value):
             hwm = max(hwm, value)
+        if np.isfinite(cpu):  # the last reading before it exits
+            scheduler_cpu = cpu
         time.sleep(0.5)
     wall = time.perf_counter() - start
     log.close()
     if proc.returncode != 0:
         raise SystemExit(f"bench_survey: snakemake failed (exit {proc.returncode}); see {log.name}")
-    return {"wall_s": wall, "scheduler_peak_rss_mb": hwm, "command": " ".join(cmd), "start_epoch": epoch,
+    return {"wall_s": wall, "scheduler_peak_rss_mb": hwm, "scheduler_cpu_s": scheduler_cpu, "command": " ".join(cmd), "start_epoch": epoch,
             "load_average_after": os.getloadavg()}
 
 
@@ -295,6 +310,7 @@ def main(argv=None):
     parser.add_argument("--batch-size", type=int, default=50, help="targets per batch (the config default, 50)")
     parser.add_argument("--fraction-binary", type=float, default=0.15,
                         help="fraction of binaries (0.15: the Kepler-like survey; ~0.75: a mix like the blind suite's)")
+    parser.add_argument("--snakemake-args", default="", help="more snakemake options, e.g. '--scheduler ilp'")
     parser.add_argument("--label", default="", help="suffix of the output files (survey_<N><label>.json ...)")
     parser.add_argument("--seed", type=int, default=2016)
     parser.add_argument("--population", choices=POPULATIONS, default="realistic",
@@ -320,7 +336,7 @@ def main(argv=None):
     if not args.analyse_only:
         results.mkdir(parents=True, exist_ok=True)
         survey_targets(args.n, args.seed, fraction_binary=args.fraction_binary, population=args.population).to_csv(targets_csv, index=False)
-        run = run_survey(targets_csv, results, args.cores, args.batch_size)
+        run = run_survey(targets_csv, results, args.cores, args.batch_size, args.snakemake_args)
     table, totals = analyse(results)
     totals.update(run)
     if "wall_s" in totals:
@@ -332,7 +348,7 @@ def main(argv=None):
         totals["side_by_side"] = side_by_side(results, args.seed)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout
     totals.update(commit=commit.strip(), cores=args.cores, batch_size=args.batch_size, population=args.population,
-                  fraction_binary=args.fraction_binary,
+                  fraction_binary=args.fraction_binary, snakemake_args=args.snakemake_args,
                   date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                   machine=f"{platform.node()} {platform.processor() or platform.machine()}, "
                           f"{os.cpu_count()} CPUs")
