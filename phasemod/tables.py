@@ -152,10 +152,15 @@ def write_table(df: pd.DataFrame, path, provenance: dict | None = None, columns:
     table = pa.Table.from_pandas(df.reset_index(drop=True), preserve_index=False)
     pandas_meta = (table.schema.metadata or {}).get(b"pandas")
     table = table.cast(_schema_with_metadata(table.schema, columns, provenance, string_widths(table), pandas_meta))
+    return _written_atomically(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def _written_atomically(path: Path, write) -> Path:
+    """``write(tmp)`` to a temporary file beside ``path``, then renamed onto it (removed on any failure)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        pq.write_table(table, tmp)
+        write(tmp)
         as_if_created(tmp)
         os.replace(tmp, path)
     except BaseException:
@@ -227,9 +232,8 @@ def stack_tables(paths, path, provenance: dict | None = None, columns: dict | No
     schema = _schema_with_metadata(schema, columns, provenance, widths, pandas_meta)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+
+    def write(tmp):
         with pq.ParquetWriter(tmp, schema) as writer:
             held = []  # a few inputs per row group: one small row group per batch compresses poorly
             for source in sources:
@@ -239,12 +243,8 @@ def stack_tables(paths, path, provenance: dict | None = None, columns: dict | No
                     held = []
             if held:
                 writer.write_table(pa.concat_tables(held))
-        as_if_created(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+
+    return _written_atomically(path, write)
 
 
 def read_table(path) -> pd.DataFrame:

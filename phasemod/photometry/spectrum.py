@@ -650,15 +650,7 @@ def noise_level(freq, amp, at, width=1.0, statistic="mean"):
     if statistic == "mean":
         return LocalMean(f, a, checked=True)(at, width)
     nu, width = _checked_window(at, width, func)
-    flat = nu.ravel()
-    lo = np.searchsorted(f, flat - 0.5 * width, side="left")
-    hi = np.searchsorted(f, flat + 0.5 * width, side="right")
-    empty = hi <= lo
-    if empty.any():
-        raise ValueError(
-            f"{func}: no grid point within width/2 = {0.5 * width} c/d of "
-            f"{flat[empty][0]} c/d (grid {f[0]}..{f[-1]} c/d)"
-        )
+    lo, hi = _window_bounds(f, nu.ravel(), width, func)
     level = np.array([np.median(a[i:j]) for i, j in zip(lo, hi)])
     level = level.reshape(nu.shape)
     return float(level) if level.ndim == 0 else level
@@ -674,6 +666,19 @@ def _checked_spectrum(freq, amp, func):
     if f.size > 1 and not (np.diff(f) > 0).all():
         raise ValueError(f"{func}: freq must be strictly increasing")
     return f, a
+
+
+def _window_bounds(f, flat, width, func):
+    """Index range [lo, hi) of the grid ``f`` within ``flat +- width / 2``; an error if a window is empty."""
+    lo = np.searchsorted(f, flat - 0.5 * width, side="left")
+    hi = np.searchsorted(f, flat + 0.5 * width, side="right")
+    empty = hi <= lo
+    if empty.any():
+        raise ValueError(
+            f"{func}: no grid point within width/2 = {0.5 * width} c/d of "
+            f"{flat[empty][0]} c/d (grid {f[0]}..{f[-1]} c/d)"
+        )
+    return lo, hi
 
 
 def _checked_window(at, width, func):
@@ -709,15 +714,6 @@ class LocalMean:
         """Mean amplitude within ``at +- width / 2`` [c/d] (float, or an array of the shape of ``at``)."""
         func = "noise_level"
         nu, width = _checked_window(at, width, func)
-        f = self.freq
-        flat = nu.ravel()
-        lo = np.searchsorted(f, flat - 0.5 * width, side="left")
-        hi = np.searchsorted(f, flat + 0.5 * width, side="right")
-        empty = hi <= lo
-        if empty.any():
-            raise ValueError(
-                f"{func}: no grid point within width/2 = {0.5 * width} c/d of "
-                f"{flat[empty][0]} c/d (grid {f[0]}..{f[-1]} c/d)"
-            )
+        lo, hi = _window_bounds(self.freq, nu.ravel(), width, func)
         level = ((self.csum[hi] - self.csum[lo]) / (hi - lo)).reshape(nu.shape)
         return float(level) if level.ndim == 0 else level
