@@ -345,6 +345,7 @@ def extract_frequencies(
     segment_length=TIMEDELAYS["segment_length"],
     max_picks=30,
     picks_per_pass=8,
+    sidelobe_period=TIMEDELAYS["min_orbital_period"],
 ):
     """Extract pulsation modes from a high-passed light curve.
 
@@ -387,6 +388,10 @@ def extract_frequencies(
     picks_per_pass : int, optional
         Peaks taken from one spectrum (each at least half as high as the
         highest and 3/T from the others) before recomputing it.
+    sidelobe_period : float, optional
+        Shortest orbital period [d] whose phase-modulation sidelobes are
+        recognised among the picks (out to ``1 / sidelobe_period`` from a mode,
+        :func:`used_sidelobes`): such a pick is never used as a mode.
 
     Returns
     -------
@@ -396,7 +401,8 @@ def extract_frequencies(
         [rad] (of ``A cos(2 pi nu (t - t_ref) + phi)``), ``phase_err``,
         ``snr``, ``alias_ambiguous``, ``alias_ratio``, ``use`` (True for the
         ``max_modes`` strongest picks that have no stronger pick, nor a Nyquist
-        reflection of one, within 1 / segment_length), ``close_pair`` (index of the nearest unresolved
+        reflection of one, within 1 / segment_length, and are not a stronger
+        used pick's orbital sidelobe), ``close_pair`` (index of the nearest unresolved
         partner or -1).  ``attrs``: ``t_ref``, ``noise`` (residual rms, mmag),
         ``n_points``, ``time_span``.
     """
@@ -481,16 +487,32 @@ def extract_frequencies(
     # Strongest resolvable picks are the modes; refine those non-linearly with
     # the weaker picks held at their linear fit.
     by_amp = np.argsort(-amps)
-    use = np.zeros(freqs.size, bool)
-    for rank, i in enumerate(by_amp):
-        # A segment must tell this pick from every stronger one *and from their
-        # Nyquist reflections*: within a segment a pick near the alias of a
-        # stronger one (e.g. the alias of its orbital sidelobe) is degenerate with it.
-        resolvable = all(
-            np.min(np.abs(reflections(freqs[j]) - freqs[i])) >= 1.0 / segment_length
-            for j in by_amp[:rank]
-        )
-        use[i] = resolvable and use.sum() < max_modes
+
+    def modes_to_use(exclude):
+        use = np.zeros(freqs.size, bool)
+        for rank, i in enumerate(by_amp):
+            # A segment must tell this pick from every stronger one *and from their
+            # Nyquist reflections*: within a segment a pick near the alias of a
+            # stronger one (e.g. the alias of its orbital sidelobe) is degenerate with it.
+            resolvable = all(
+                np.min(np.abs(reflections(freqs[j]) - freqs[i])) >= 1.0 / segment_length
+                for j in by_amp[:rank]
+            )
+            use[i] = resolvable and not exclude[i] and use.sum() < max_modes
+        return use
+
+    # An orbit shorter than the segments has its sidelobes more than 1 / segment_length
+    # from their mode, resolved in long data (a year of TESS CVZ sectors, 10-d orbit):
+    # they would pass for modes, and then be measured or subtracted, taking the orbit's
+    # phase modulation with them (issue 17).  They are not modes; the places they free
+    # under ``max_modes`` go to the next picks, which are tested in turn.
+    orbit_sidelobe = np.zeros(freqs.size, bool)
+    while True:
+        use = modes_to_use(orbit_sidelobe)
+        found = used_sidelobes(freqs, amps, use, sidelobe_period, 1.5 / span, cadence)
+        if not (found & ~orbit_sidelobe).any():
+            break
+        orbit_sidelobe |= found
     others = ~use
     base = flux - flux.mean() - (sinusoids(time, freqs[others], amps[others], phases[others], t_ref) if others.any() else 0.0)
     f_u, a_u, ph_u, _, _ = nonlinear_fit(time, base, freqs[use], amps[use], phases[use], t_ref)
@@ -664,4 +686,48 @@ def phase_modulation_sidelobes(
             k = round(d / base)
             if 2 <= k <= max_harmonic and abs(d - k * base) < tolerance:
                 out[i] = True
+    return out
+
+
+def used_sidelobes(freqs, amplitudes, use, min_period: float, tolerance: float,
+                   cadence: float = KEPLER_LC_CADENCE) -> np.ndarray:
+    """Which used picks are the orbit's phase-modulation sidelobes of a stronger used pick.
+
+    :func:`phase_modulation_sidelobes` looks only at unused picks, those within a
+    segment's resolution of a mode.  An orbit shorter than the segments puts its
+    sidelobes ``+- 1/P`` further out than ``1 / segment_length`` (a 10-d orbit,
+    0.1 c/d, in a year of TESS data), where the extraction takes them for resolved
+    modes.  Each used pick, strongest first, is tested as a candidate sidelobe of
+    the used picks stronger than it that are not sidelobes themselves, with the
+    same rules (a symmetric triplet or a spacing shared with another mode, a
+    plausible mass function), out to ``1 / min_period`` [c/d].
+
+    Parameters
+    ----------
+    freqs, amplitudes : array_like
+        Frequencies [c/d] and amplitudes [mmag] of all picks.
+    use : array_like of bool
+        The picks used as modes so far.
+    min_period : float
+        Shortest orbital period looked for [d].
+    tolerance : float
+        Frequency match [c/d] of the triplet / shared spacing (1.5 / time span).
+    cadence : float, optional
+        Sampling interval [d] (Nyquist reflections of the picks).
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        One flag per pick (only used picks can be flagged).
+    """
+    f = np.asarray(freqs, dtype=float)
+    amp = np.asarray(amplitudes, dtype=float)
+    use = np.asarray(use, dtype=bool)
+    out = np.zeros(f.size, bool)
+    for i in np.flatnonzero(use)[np.argsort(-amp[use])]:
+        parents = use & ~out & (amp > amp[i])
+        if not parents.any():
+            continue
+        table = pd.DataFrame({"frequency": f, "amplitude": amp, "use": parents})
+        out[i] = bool(phase_modulation_sidelobes(table, min_period, tolerance, cadence=cadence)[i])
     return out

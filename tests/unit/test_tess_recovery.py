@@ -23,8 +23,8 @@ def _hare(porb, asini, sectors, cadence=600.0, target="cvz"):
 
 
 @pytest.mark.parametrize("porb, asini, sectors", [
-    # P = 10 d: found with 2.5-d segments; a1 sin i / c 50.1 (+6.4/-2.2) s, low (docs/tess.md: the orbit's
-    # sidelobes are picked as modes and the short segments subtract them), but within its error bar
+    # P = 10 d: found with 2.5-d segments; its sidelobes (nu +- 0.1 c/d) are not used as modes
+    # (tests/unit/test_tess_sidelobes.py: they had been, and a1 sin i / c came out 17 per cent low)
     (10.0, 60.0, "1-13"),
     (20.0, 60.0, "1-13"),         # one year in the southern CVZ (sectors 1-13), 10-min FFIs
     (100.0, 100.0, "1-13"),

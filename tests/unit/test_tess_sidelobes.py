@@ -1,0 +1,89 @@
+"""Issue 17 (a): an orbit shorter than the segments in a year of TESS continuous-viewing-zone data.
+
+Its phase-modulation sidelobes (nu +- 1/P, 0.1 c/d for P = 10 d) are resolved by the year and lie at or
+beyond 1 / segment_length (10-d segments) from their mode, where the frequency extraction took them for
+modes: measured, then left out of the short-orbit segments and subtracted, they took part of the orbit's
+phase modulation with them (the delays came out 0.87 x the injected ones for the hare below, a1 sin i / c
+54.0 s for 60 s).
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from phasemod import analyse
+from phasemod.constants import DAY
+from phasemod.orbit import time_delay_series
+from phasemod.photometry.frequencies import used_sidelobes
+from phasemod.simulate.tess import simulate_tess_star
+
+
+@pytest.fixture(scope="module")
+def cvz_ten_day_binary():
+    spec = {"porb": 10.0, "asini": 60.0, "e": 0.1, "varpi": 1.0, "phi_p": 0.3, "n_modes": 8, "noise_mmag": 1.0}
+    lc, truth = simulate_tess_star(spec, "1-13", 600.0, seed=3, target="cvz10")
+    return analyse(lc, target="cvz10"), truth
+
+
+def test_the_orbit_sidelobes_are_not_used_as_modes(cvz_ten_day_binary):
+    result, truth = cvz_ten_day_binary
+    used = result.modes.loc[result.modes["use"], "frequency"].to_numpy()
+    nu = truth["modes"]["nu"].to_numpy()
+    span = result.modes.attrs.get("time_span", 355.0)
+    # every used pick is one of the star's own modes (not nu +- 1/P of one)
+    assert np.all(np.min(np.abs(used[:, None] - nu[None, :]), axis=1) < 1.5 / span), used
+    # and the strongest modes' sidelobes were picked (the hare does show them) but not used
+    strongest = nu[np.argsort(-truth["modes"]["amp"].to_numpy())[:3]]
+    picks = result.modes["frequency"].to_numpy()
+    lobes = np.concatenate([strongest - 0.1, strongest + 0.1])
+    picked = np.min(np.abs(picks[:, None] - lobes[None, :]), axis=0) < 1.5 / span
+    assert picked.sum() >= 3
+
+
+def test_the_delays_carry_the_whole_orbit(cvz_ten_day_binary):
+    """The mean delays against the injected ones (smoothed over the segments): slope 1 within 3 sigma."""
+    result, truth = cvz_ten_day_binary
+    d = result.delays[result.delays["mode"] == "mean"]
+    length = float(result.segments["segment_length"])
+    true = time_delay_series(d["time"].to_numpy(), truth["porb"], truth["asini"], truth["e"], truth["varpi"],
+                             truth["tp"], segment_length=length)
+    w = 1.0 / d["tau_err"].to_numpy()
+    design = np.column_stack([true, np.ones_like(true), d["time"] - d["time"].mean()]) * w[:, None]
+    coef, *_ = np.linalg.lstsq(design, d["tau"].to_numpy() * w, rcond=None)
+    chi2 = np.sum((d["tau"].to_numpy() * w - design @ coef) ** 2) / (len(d) - 3)
+    err = np.sqrt(np.linalg.inv(design.T @ design)[0, 0] * max(chi2, 1.0))
+    assert abs(coef[0] - 1.0) < 3.0 * err, (coef[0], err)
+
+
+def test_a1sini_of_the_ten_day_orbit_within_three_sigma(cvz_ten_day_binary):
+    result, truth = cvz_ten_day_binary
+    assert result.status == "binary"
+    s = result.fit.summary
+    # within 3 sigma by either error bar (the posterior is skewed: the bar on the truth's side, and the smaller)
+    for err in (s["asini_err_plus"] if s["asini"] < truth["asini"] else s["asini_err_minus"],
+                min(s["asini_err_plus"], s["asini_err_minus"])):
+        assert abs(s["asini"] - truth["asini"]) < 3.0 * err, (s["asini"], s["asini_err_minus"], s["asini_err_plus"])
+    assert abs(s["porb"] - truth["porb"]) < 3.0 * max(s["porb_err_minus"], s["porb_err_plus"])
+
+
+def _picks(rows):
+    return pd.DataFrame(rows, columns=["frequency", "amplitude"])
+
+
+def test_used_sidelobes_flags_a_triplet_and_a_shared_spacing_only():
+    span = 355.0
+    nu_orb = 0.1  # a 10-d orbit
+    # two modes, one with both first sidelobes (3 per cent), one with one (a shared spacing)
+    t = _picks([(13.0, 4.0), (17.0, 3.0), (13.0 - nu_orb, 0.12), (13.0 + nu_orb, 0.11), (17.0 + nu_orb, 0.09),
+                # a real weak mode 0.3 c/d from the first, with no partner at -0.3 nor elsewhere
+                (13.3, 0.2),
+                # a strong close mode 0.15 c/d away (half the amplitude: f(M) of thousands of Msun)
+                (17.15, 1.5)])
+    use = np.ones(len(t), bool)
+    flags = used_sidelobes(t["frequency"], t["amplitude"], use, min_period=2.0, tolerance=1.5 / span,
+                           cadence=600.0 / DAY)
+    assert flags.tolist() == [False, False, True, True, True, False, False]
+    # an orbit shorter than min_period is not looked for: 0.6 c/d triplets are modes
+    t2 = _picks([(13.0, 4.0), (12.4, 0.12), (13.6, 0.11)])
+    assert not used_sidelobes(t2["frequency"], t2["amplitude"], np.ones(3, bool), 2.0, 1.5 / span,
+                              600.0 / DAY).any()
