@@ -1,9 +1,9 @@
-"""Workflow wrapper: detection, limits and completeness of one batch (phasemod.survey.stages.detect_batch)."""
+"""Workflow wrapper: detection, limits and completeness of one batch (phasemod.survey.detect_stage.detect_batch)."""
 
 import pandas as pd
 
 from phasemod.provenance import provenance
-from phasemod.survey import stages
+from phasemod.survey import detect_stage as stages
 from phasemod.survey.batch import setup_logging
 from phasemod.survey.targets import primary_masses, read_targets
 from phasemod.tables import read_table, write_table

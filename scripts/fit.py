@@ -1,7 +1,7 @@
-"""Workflow wrapper: MCMC orbits of one batch's binaries (phasemod.survey.stages.fit_batch)."""
+"""Workflow wrapper: MCMC orbits of one batch's binaries (phasemod.survey.fit_stage.fit_batch)."""
 
 from phasemod.provenance import provenance
-from phasemod.survey import stages
+from phasemod.survey import fit_stage as stages
 from phasemod.survey.batch import setup_logging
 from phasemod.survey.targets import observed_pulsators, primary_masses, read_targets, rv_paths
 from phasemod.tables import read_table, write_table

@@ -1,6 +1,6 @@
-"""Workflow wrapper: frequency extraction of one batch (phasemod.survey.stages.frequencies_batch)."""
+"""Workflow wrapper: frequency extraction of one batch (phasemod.survey.hound_stages.frequencies_batch)."""
 
-from phasemod.survey import stages
+from phasemod.survey import hound_stages as stages
 from phasemod.survey.batch import setup_logging
 from phasemod.provenance import provenance
 from phasemod.tables import read_table, write_table

@@ -1,7 +1,7 @@
-"""Workflow wrapper: light curves of one batch of targets (phasemod.survey.stages.ingest_batch)."""
+"""Workflow wrapper: light curves of one batch of targets (phasemod.survey.ingest_stage.ingest_batch)."""
 
 from phasemod.provenance import provenance
-from phasemod.survey import stages
+from phasemod.survey import ingest_stage as stages
 from phasemod.survey.batch import setup_logging
 from phasemod.survey.targets import read_targets
 from phasemod.tables import write_table
