@@ -514,7 +514,14 @@ class DelayData:
             Columns ``time`` [d], ``tau`` [s], ``tau_err`` [s]; if it has a
             ``mode`` column only the rows with ``mode == mode`` are used.
         segment_length : float or array_like, optional
-            Averaging window [d].  By default each row's covered length:
+            Averaging window [d].  By default ``sqrt(12) time_rms`` where the
+            table has the rms ``time_rms`` [d] of each segment's time stamps
+            (:func:`phasemod.timedelays.measure_time_delays`): the uniform window
+            centred on ``time`` with the variance of the points the delay was
+            measured from, so that the model's smearing (paper eq 12) is the
+            measurement's to second order in the window (a segment with gaps
+            or missing cadences averages the orbit over a wider spread of times
+            than its point count suggests); otherwise each row's covered length:
             ``segment_end - segment_start``, shortened to ``n_points * cadence``
             for a segment only partly filled (quarter ends), so that a window
             centred on the mean time of the points spans the points; else the
@@ -544,7 +551,12 @@ class DelayData:
         rows = rows[np.isfinite(rows["tau"]) & np.isfinite(rows["tau_err"]) & (rows["tau_err"] > 0)]
         rows = rows.sort_values("time")
         if segment_length is None:
-            if {"segment_start", "segment_end"} <= set(rows.columns):
+            spread = rows["time_rms"].to_numpy(dtype=float) if "time_rms" in rows.columns else np.zeros(0)
+            if spread.size and np.all(np.isfinite(spread) & (spread > 0)):
+                # the uniform window with the mean and variance of the segment's own time stamps: the
+                # delays average the orbit over those points (gaps and missing cadences included)
+                length = np.sqrt(12.0) * spread
+            elif {"segment_start", "segment_end"} <= set(rows.columns):
                 length = (rows["segment_end"] - rows["segment_start"]).to_numpy(dtype=float)
                 if "n_points" in rows.columns:
                     length = np.minimum(length, rows["n_points"].to_numpy(dtype=float) * cadence)

@@ -268,7 +268,7 @@ def group_delays(delays: pd.DataFrame, assignment: pd.DataFrame, star: int) -> p
     rows["wt"] = w * rows["tau"]
     keys = ["segment_start", "segment_end"] if {"segment_start", "segment_end"} <= set(rows.columns) else ["time"]
     agg = {"w": "sum", "wt": "sum", "time": "mean"}
-    for extra in ("n_points",):
+    for extra in ("n_points", "time_rms"):
         if extra in rows.columns:
             agg[extra] = "max"
     g = rows.groupby(keys, as_index=False).agg({k: v for k, v in agg.items() if k not in keys})
@@ -276,8 +276,9 @@ def group_delays(delays: pd.DataFrame, assignment: pd.DataFrame, star: int) -> p
     for k in keys:
         if k != "time":
             out[k] = g[k]
-    if "n_points" in g.columns:
-        out["n_points"] = g["n_points"]
+    for extra in ("n_points", "time_rms"):
+        if extra in g.columns:
+            out[extra] = g[extra]
     out = out.sort_values("time").reset_index(drop=True)
     out.attrs.update(delays.attrs)
     out.attrs["modes"] = modes

@@ -21,7 +21,7 @@ from phasemod.timedelays.segments import TRIG_CACHE_POINTS
 
 __all__ = ["NoModes", "find_modes", "partners_and_sidelobes", "harmonic_amplitudes", "orbit_sidelobes", "neighbours", "delay_curve",
            "modulated_sinusoids",
-           "target_time_delays", "filtered_star_delays", "star_time_delays"]
+           "MAX_SECOND_PASS_ERROR_GROWTH", "formal_error_growth", "target_time_delays", "filtered_star_delays", "star_time_delays"]
 
 
 class NoModes(ValueError):
@@ -138,7 +138,9 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
     ``a_k`` in that mode's delays (:func:`harmonic_amplitudes`, measured on the
     mode's own delays, so that the two stars of a PB2 each predict their own, or
     on the weighted mean, for a mode whose own sidelobes were both subtracted in
-    the first pass and whose delays show no orbit any more).  A
+    the first pass and whose delays show no orbit any more, or on any other used
+    mode whose delays show that harmonic at 3 sigma, for when the mean has lost
+    the orbit too).  A
     candidate pick at one of them (within ``tolerance`` x (1 + k) / 2 [c/d]) whose
     amplitude ratio to that mode lies within ``factor`` of the prediction (the
     prediction's own 2-sigma range widened so) is the orbit's signal, whatever else
@@ -185,11 +187,18 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
             n = int(np.argmin(np.abs(d - harmonics / porb)))
             if abs(d - harmonics[n] / porb) >= tolerance * (1 + harmonics[n]) / 2:
                 continue
-            for key in (str(p), "mean"):
+            for key in [str(q) for q in range(used.size)] + ["mean"]:
                 if key not in predicted:
                     predicted[key] = harmonic_amplitudes(delays, key, porb, harmonics.size)
             ratio = amp[i] / amp[j]
-            for key in (str(p), "mean"):
+            # this mode's own delays and the mean, and any other mode whose delays show this harmonic at
+            # 3 sigma: all modes of one star share its orbit, and where the first pass subtracted the
+            # sidelobes of the strongest modes (the usual case for a short orbit with large ones), the
+            # mean and those modes' own delays have lost most of it (rat012 of the oracle test: 0.0 and 0.5
+            # of the orbit in the two strongest modes, 24 s in the mean against 130-170 s in the others)
+            others = [str(q) for q in range(used.size) if q != p
+                      and predicted[str(q)][0][n] >= 3.0 * predicted[str(q)][1][n]]
+            for key in [str(p), "mean"] + others:
                 a_k, sd_k = predicted[key][0][n], predicted[key][1][n]
                 lo = np.pi * f[j] * max(a_k - 2 * sd_k, 0.0) / DAY / factor
                 hi = np.pi * f[j] * (a_k + 2 * sd_k) / DAY * factor
@@ -283,6 +292,28 @@ def modulated_sinusoids(time, freqs, amplitudes, phases, t_ref, tau):
         z = a * np.exp(1j * ph) / np.mean(modulation)
         out += np.real(z * np.exp(2j * np.pi * nu * (time - t_ref)) * modulation)
     return out
+
+
+#: Largest median (over the measured modes) ratio of a mode's median formal delay error in the second
+#: pass to the first's for the second pass to be kept.  Subtracting a neighbour with the orbit's phase
+#: modulation leaves less in the light curve than subtracting it at a fixed phase, so the segments'
+#: residuals, and the formal errors made from them, do not grow; a second pass whose errors grow has
+#: subtracted something that is not there (a wrong delay curve).
+MAX_SECOND_PASS_ERROR_GROWTH = 1.5
+
+
+def formal_error_growth(first: pd.DataFrame, second: pd.DataFrame) -> float:
+    """Median over the modes both tables measure of (median tau_err in ``second``) / (median tau_err in ``first``).
+
+    1 when nothing changed; NaN-free (1.0 when no mode is in both).
+    """
+    ratios = []
+    a = first[first["mode"].astype(str) != "mean"].groupby("mode")["tau_err"].median()
+    b = second[second["mode"].astype(str) != "mean"].groupby("mode")["tau_err"].median()
+    for mode in a.index.intersection(b.index):
+        if np.isfinite(a[mode]) and a[mode] > 0 and np.isfinite(b[mode]):
+            ratios.append(b[mode] / a[mode])
+    return float(np.median(ratios)) if ratios else 1.0
 
 
 def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
@@ -388,7 +419,12 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
             near = modes[modulated]
             sub = [np.concatenate([near[c].to_numpy(float), x[left_out]])
                    for c, x in (("frequency", f_used), ("amplitude", a_used), ("phase", p_used))]
-            light = flux - modulated_sinusoids(time, *sub, t_ref, delay_curve(time, delays, orbit))
+            # The curve from the first pass's delays with their effective errors: a mode whose phases slip by
+            # whole cycles (one beside the Nyquist frequency, which short segments cannot tell from its
+            # reflection) must not carry its formal weight into it (cal100080: a curve of +-10^4 s, and the
+            # neighbours subtracted as sinusoids 1 / |<exp(-2 pi i nu tau)>| times too strong).
+            guide = apply_noise_model(delays) if opts["noise_model"] else delays
+            light = flux - modulated_sinusoids(time, *sub, t_ref, delay_curve(time, guide, orbit))
             second, _ = adaptive_time_delays(
                 time, light, f_used[kept], t_ref, p_used[kept], segment_length=length,
                 min_coverage=opts["min_coverage"], min_segments=opts["min_segments"], auto_segment=False,
@@ -397,8 +433,13 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
             )
             labels = {str(j): str(k) for j, k in enumerate(kept)}
             second["mode"] = second["mode"].map(lambda m: labels.get(m, m))
-            info["partners_fitted"] = second.attrs.get("partners_fitted", [])
-            delays, beats = beat_free(second, sidelobe | rescued)
+            growth = formal_error_growth(delays, second)
+            info["second_pass_error_growth"] = growth
+            if growth <= MAX_SECOND_PASS_ERROR_GROWTH:
+                info["partners_fitted"] = second.attrs.get("partners_fitted", [])
+                delays, beats = beat_free(second, sidelobe | rescued)
+            else:  # the subtraction made the light worse than the fixed-phase one did: keep the first pass
+                rescued, modulated = np.zeros(len(modes), bool), np.zeros(len(modes), bool)
     info["sidelobes_from_orbit"] = [float(x) for x in modes["frequency"][rescued]]
     info["neighbours_modulated"] = [float(x) for x in modes["frequency"][modulated]]
     if opts["noise_model"]:

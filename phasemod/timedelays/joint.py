@@ -199,6 +199,7 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
         m, e = weighted_mean_delay(rows["tau"].to_numpy(), rows["tau_err"].to_numpy())
         means.append({"mode": "mean", "frequency": np.nan, "time": float(np.average(rows["time"])),
                       "segment_start": start, "segment_end": end, "n_points": int(rows["n_points"].iloc[0]),
+                      **({"time_rms": float(rows["time_rms"].iloc[0])} if "time_rms" in rows.columns else {}),
                       "tau": m, "tau_err": e, "amplitude": np.nan})
     tess = pd.concat([per_mode, pd.DataFrame(means)], ignore_index=True)[list(tdel.columns)]
     delays = pd.concat([kdelays.assign(instrument="kepler"), tess.assign(instrument="tess")], ignore_index=True)

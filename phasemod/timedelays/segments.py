@@ -407,7 +407,11 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
         Long format, one row per (mode, segment) plus the weighted mean:
         ``mode`` (mode index as a string, or ``"mean"``), ``frequency`` [c/d]
         (NaN for the mean), ``time`` (mean time of the segment's points) [d],
-        ``segment_start``, ``segment_end`` [d], ``n_points``, ``tau`` [s],
+        ``segment_start``, ``segment_end`` [d], ``n_points``, ``time_rms``
+        (rms of the segment's time stamps about ``time`` [d]: the orbit fit
+        averages its model over the uniform window of the same mean and
+        variance, ``sqrt(12) time_rms`` long, which is how the delays of a
+        segment with gaps and missing cadences average the orbit), ``tau`` [s],
         ``tau_err`` [s], ``amplitude`` [mmag] (NaN for the mean).
     """
     time = np.asarray(time, dtype=float)
@@ -424,6 +428,8 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
     extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
     fitted = np.concatenate([freqs, extra])
     mids = segment_means(time, segments)
+    # rms of the time stamps per segment, about their mean (relative to t_ref: no cancellation worth the name)
+    spread = np.sqrt(np.maximum(segment_means((time - t_ref) ** 2, segments) - (mids - t_ref) ** 2, 0.0))
     cols = trig_columns(time, fitted, t_ref, columns) if columns is not None else None
     a, ph, ph_err = fit_segments(time, flux, segments, fitted, t_ref, cols)
     amp, dphi_err = a[:, :m], ph_err[:, :m]
@@ -445,6 +451,7 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
         "segment_start": np.tile(np.array([s.start for s in segments], dtype=float), blocks),
         "segment_end": np.tile(np.array([s.end for s in segments], dtype=float), blocks),
         "n_points": np.tile(np.array([s.n_points for s in segments], dtype=np.int64), blocks),
+        "time_rms": np.tile(spread, blocks),
         "tau": np.concatenate([tau.T.ravel(), mean_tau]),
         "tau_err": np.concatenate([tau_err.T.ravel(), mean_err]),
         "amplitude": np.concatenate([amp.T.ravel(), np.full(n_seg, np.nan)]),

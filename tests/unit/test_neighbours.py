@@ -10,8 +10,10 @@ import pandas as pd
 
 from phasemod.constants import DAY
 from phasemod.seeding import target_rng
+from phasemod.simulate import StarSpec, simulate_star
 from phasemod.timedelays import fit_phases
-from phasemod.timedelays.hound import delay_curve, harmonic_amplitudes, modulated_sinusoids, orbit_sidelobes
+from phasemod.timedelays.hound import (delay_curve, harmonic_amplitudes, modulated_sinusoids, orbit_sidelobes,
+                                       star_time_delays)
 
 NU, A_MODE, PORB, ASINI = 15.0, 5.0, 50.0, 100.0  # c/d, mmag, d, s
 
@@ -83,3 +85,48 @@ def test_a_mode_whose_sidelobes_were_both_subtracted_is_predicted_by_the_mean():
     alone = table[table["mode"] == "0"].copy()
     alone.attrs["segment_length"] = 10.0
     assert not orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, alone).any()
+
+
+def test_the_strongest_modes_sidelobes_are_kept_when_another_mode_shows_the_orbit():
+    """The first pass subtracted both first sidelobes of the strongest mode and the mean lost the orbit too;
+    a weaker mode whose own sidelobes were never picked still shows it, and all modes of one star share it."""
+    ratio = np.pi * NU * ASINI / DAY
+    orbit = _delays()
+    quiet = orbit.assign(tau=lambda d: d["tau"] - ASINI * np.sinc(10.0 / PORB) * np.sin(2 * np.pi * d["time"] / PORB))
+    table = pd.concat([quiet, orbit.assign(mode="1", frequency=9.0), quiet.assign(mode="mean")], ignore_index=True)
+    table.attrs["segment_length"] = 10.0
+    modes = pd.DataFrame({"frequency": [NU, 9.0, NU + 1 / PORB, NU - 1 / PORB],
+                          "amplitude": [A_MODE, 1.0, ratio * A_MODE, ratio * A_MODE],
+                          "use": [True, True, False, False]})
+    candidates = ~modes["use"].to_numpy()
+    assert orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, False, True, True]
+    # no mode showing the orbit: nothing to keep
+    none = table.assign(tau=lambda d: np.where(d["mode"] == "1", quiet["tau"].to_numpy()[0], d["tau"]))
+    none.attrs["segment_length"] = 10.0
+    assert not orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, none).any()
+
+
+def test_a_strongly_modulated_short_binary_survives_the_second_pass():
+    """cal100080 of benchmarks/calibrate_detection.py (P 4.12 d, a1 sin i / c 91 s, alpha = 0.17 rad).
+
+    Its used mode at 24.476 c/d lies 0.007 c/d from Kepler's Nyquist frequency, which
+    1.6-d segments cannot tell from its reflection: its phases slip by whole cycles.  Weighted by their
+    formal errors those slips made the first pass's mean delays a curve of +-10^4 s, the three neighbours
+    were subtracted with that modulation (divided by its tiny <exp(-2 pi i nu tau)>), and every mode's
+    delays were destroyed (formal errors ~1000 s, not detected).  The delays must follow the orbit.
+    """
+    from_spec = dict(noise_mmag=0.5188, wander_fraction=0.0188, wander_delay_rms=3.2253, pair_fraction=0.0166,
+                     pair_amp_ratio=0.1184, amp_max=6.1382, porb=4.1203, asini=90.7413, e=0.2662, varpi=0.9181,
+                     phi_p=0.7097)
+    lc, truth = simulate_star(StarSpec.realistic(**from_spec), seed=2026, target="cal100080")
+    time = lc["time"].to_numpy()
+    _, delays, info = star_time_delays(time, lc["flux"].to_numpy())
+    assert info["neighbours_modulated"]  # the pass this is about ran
+    mean = delays[delays["mode"] == "mean"].sort_values("time")
+    assert np.median(mean["tau_err"]) < 30.0  # 13 s without the second pass
+    tau = truth["tau1"]
+    points = np.array([tau[(time >= a) & (time < b)].mean() for a, b in zip(mean["segment_start"], mean["segment_end"])])
+    err = mean["tau_err"].to_numpy()
+    design = np.column_stack([points, np.ones(points.size), mean["time"] - mean["time"].mean()]) / err[:, None]
+    coef, *_ = np.linalg.lstsq(design, mean["tau"].to_numpy() / err, rcond=None)
+    assert abs(coef[0] - 1.0) < 0.05
