@@ -34,7 +34,9 @@ FRACTION_COLUMNS = {
     "fraction_mode": ("", "fraction: posterior mode (maximum likelihood)"),
     "fraction_upper95": ("", "fraction: 95th percentile (upper bound where nothing was found)"),
     "n_floored": ("", "detected targets whose bin-averaged completeness was raised to population.min_completeness"),
-    "kind": ("", "corrected (a bin); lower_limit: fraction_period's row of orbits longer than the data (porb_lo = "
+    "kind": ("", "corrected (a bin inferred on its own); joint (fraction_mass: every bin inferred together, "
+                 "phasemod.population.joint, so the population and not the m2 prior places candidates of unknown "
+                 "inclination); lower_limit: fraction_period's row of orbits longer than the data (porb_lo = "
                  "the median span of the delays / detect.min_cycles_binary, porb_hi = inf): long_period_candidate "
                  "targets over the searched ones, completeness taken as 1"),
 }

@@ -49,7 +49,8 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
     fig = Figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(111)
     limit = table[table["kind"] == "lower_limit"] if "kind" in table else table.iloc[:0]
-    table = table[table["kind"] != "lower_limit"] if "kind" in table else table
+    joint = table[table["kind"] == "joint"].reset_index(drop=True) if "kind" in table else table.iloc[:0]
+    table = table[~table["kind"].isin(["lower_limit", "joint"])] if "kind" in table else table
     lo, hi = (table["porb_lo"], table["porb_hi"]) if axis == "porb" else (table["m2_lo"], table["m2_hi"])
     if len(table):
         lo, hi = lo.to_numpy(float), hi.to_numpy(float)
@@ -64,6 +65,10 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
             ax.errorbar(mid[~found], table["fraction_upper95"][~found], xerr=[(mid - lo)[~found], (hi - mid)[~found]],
                         yerr=0.03 * max(float(table["fraction_upper95"].max()), 0.1), uplims=True, fmt="none",
                         color="C0", label="none found: 95% upper bound")
+        if len(joint) == len(table):  # the bins inferred together, drawn a little to the right
+            jx = mid * (hi / lo) ** 0.12
+            ax.errorbar(jx, joint["fraction"], yerr=[joint["fraction_err_minus"], joint["fraction_err_plus"]],
+                        fmt="s", ms=4, color="C1", capsize=2, label="all bins jointly (inclinations deconvolved)")
         ax.step(np.r_[lo, hi[-1]], np.r_[table["fraction_raw"].to_numpy(), table["fraction_raw"].iloc[-1]],
                 where="post", color="0.5", lw=1, label="detected / searched (raw)")
         for x, n in zip(mid, table["n_detected"]):
@@ -78,6 +83,7 @@ def plot_fraction(table: pd.DataFrame, axis: str, path, completeness: pd.DataFra
             ax.set_xlim(float(lo[0]) / 1.3, x * 1.5)
         ax.set_xscale("log")
         top = np.nanmax(np.r_[table["fraction"] + table["fraction_err_plus"], table["fraction_upper95"],
+                              joint["fraction"] + joint["fraction_err_plus"],
                               limit["fraction"] + limit["fraction_err_plus"], 0.05])
         ax.set_ylim(0, 1.45 * top)  # room for the legend
     else:

@@ -44,9 +44,12 @@ from phasemod.population.config import PopulationConfig
 from phasemod.population.draws import draw_catalogue
 from phasemod.population.eccentricity import EccentricCompleteness
 from phasemod.population.fraction import fraction_posterior, summarise_posterior
+from phasemod.population.joint import bin_weights, joint_fraction_samples, summarise_samples
 from phasemod.population.sensitivity import cell_nodes, cell_points, completeness_functions, mean_completeness
+from phasemod.seeding import target_rng
 
-__all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table", "total_fraction",
+__all__ = ["SEARCHED", "DETECTED", "Sample", "sample", "completeness_matrix", "fraction_table", "bin_prior_mass",
+           "joint_fraction_table", "total_fraction",
            "long_period_row", "ep_completeness",
            "survey_completeness", "systems_table", "histograms", "summary_table", "population_tables"]
 
@@ -213,6 +216,50 @@ def fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: 
             "fraction_raw": point[b] / n_t if n_t else np.nan, **post, "n_floored": int(floored.sum()),
             "kind": "corrected",
         })
+    return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
+
+
+def bin_prior_mass(edges, log: bool) -> np.ndarray:
+    """Prior probability of each bin under a log-uniform (``log``) or uniform prior over the edges' range."""
+    edges = np.asarray(edges, float)
+    x = np.log(edges) if log else edges
+    return np.diff(x) / (x[-1] - x[0])
+
+
+def joint_fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: pd.DataFrame, axis: str,
+                         cfg: PopulationConfig, seed: int = 0) -> pd.DataFrame:
+    """The binary fractions of every bin of one axis inferred together (:mod:`phasemod.population.joint`).
+
+    Same inputs and columns as :func:`fraction_table`, ``kind`` = ``joint``.  Against m2 the
+    candidates' inclinations are then deconvolved by the population (the per-bin rows keep the
+    isotropic-prior weights of each candidate); the prior mass of each bin is that of the draws:
+    ``m2_prior`` over the m2 bins' range, log-uniform periods over the period bins'.
+    """
+    per_bin = fraction_table(smp, cmat, draws, medians, axis, cfg)
+    p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
+    if axis == "porb":
+        edges, other, other_edges, log = p_edges, "m2", np.asarray(cfg.m2_range, float), True
+    else:
+        edges, other, other_edges, log = m_edges, "porb", p_edges[[0, -1]], cfg.m2_prior == "log_uniform"
+    n_t, n_bins = len(smp.targets), len(edges) - 1
+    if not n_t:
+        return per_bin.assign(kind="joint")
+    n_draws = int(draws["draw"].max()) + 1 if len(draws) else 1
+    if len(draws):
+        idx = draws["target"].map(smp.index)
+        keep = idx.notna().to_numpy()
+        inside = _bin_of(draws[other].to_numpy(float), other_edges) == 0
+        w = bin_weights(draws[axis].to_numpy(float)[keep], idx[keep].to_numpy(int), n_t, edges,
+                        bin_prior_mass(edges, log), n_draws, inside=inside[keep])
+    else:
+        w = np.zeros((n_t, n_bins))
+    detected = w.sum(axis=1) > 0
+    rng = target_rng(seed, f"joint_{axis}", "population")
+    samples = joint_fraction_samples(cmat, w, detected, rng, min_completeness=cfg.min_completeness)
+    rows = per_bin.to_dict("records")
+    for b, row in enumerate(rows):
+        row.update(summarise_samples(samples[:, b]))
+        row["kind"] = "joint"
     return pd.DataFrame(rows, columns=list(FRACTION_COLUMNS))
 
 
@@ -522,7 +569,9 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         f_period = f_period.astype({"kind": str})
     out = {
         "fraction_period": (f_period, FRACTION_COLUMNS),
-        "fraction_mass": (fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg), FRACTION_COLUMNS),
+        "fraction_mass": (pd.concat([fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg),
+                                     joint_fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg, seed)],
+                                    ignore_index=True), FRACTION_COLUMNS),
         "survey_completeness": (survey_completeness(smp, cfg), SURVEY_COMPLETENESS_COLUMNS),
         "systems": (systems, SYSTEM_COLUMNS),
         "histograms": (histograms(systems, draws, cfg), HISTOGRAM_COLUMNS),

@@ -321,8 +321,9 @@ def test_the_report_pages_show_the_status_counts_the_fraction_and_every_candidat
                       "unsuitable": 3, "failed": 0}
     total = out["summary"][0].set_index("item").loc["total_fraction", "value"]
     assert f"{total:.3f}" in "".join(page.text)
-    # header, five bins (and against period the row of orbits longer than the data)
-    assert len(page.tables["fraction_period"]) == 7 and len(page.tables["fraction_mass"]) == 6
+    # header, five bins (against period also the row of orbits longer than the data; against mass the
+    # five bins once each on their own and once inferred jointly)
+    assert len(page.tables["fraction_period"]) == 7 and len(page.tables["fraction_mass"]) == 11
     cands = Tables()
     cands.feed((tmp_path / "c.html").read_text())
     rows = cands.tables["candidates"]
