@@ -17,10 +17,11 @@ import pytest
 from phasemod.config import settings
 from phasemod.detection import DetectConfig, classify
 from phasemod.detection.injection import inject_orbit
-from phasemod.detection.limits import detection_limits
+from phasemod.detection.limits import circular_curves, detection_limits
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.simulate.tess import simulate_tess_star
 from phasemod.timedelays.hound import filtered_star_delays
+from phasemod.timedelays.joint import joint_time_delays
 
 N_PHASES = 16
 PERIOD = 30.0  # [d]: three segments of 10 d, well inside the year
@@ -70,3 +71,52 @@ def test_the_tess_limit_is_right_within_a_factor_of_one_and_a_half(tess_single):
 def test_half_of_the_orbits_at_the_tess_limit_are_found(tess_single):
     # 16 phases: 8 expected, binomial sd 2; 3 sd either side
     assert 2 / 16 <= _recovered(tess_single, 1.0) <= 14 / 16
+
+
+# --- Kepler + TESS: the joint limits (phasemod.fitting.instruments.tess_gain) against injections into the joint
+# delays (the detection alone; the whole hound would cost a Kepler star's hound per injection).  Measured
+# (docs/tess.md, 16 phases): P = 3000 d, limit 1.94 s: detected 5/16 at the limit, 11/16 at 1.5x, 12/16 at 2x;
+# P = 10,000 d, limit 4.72 s: 4/16, 9/16, 11/16; in every case the peak lies at an alias near 1,760-1,800 d.
+
+JOINT_SECTORS = "14;15;26;40;41;53;54;55;74;75;80;81;82"
+
+
+@pytest.fixture(scope="module")
+def joint_single():
+    lc, truth = simulate_tess_star({"porb": None, "asini": 0.0, "n_modes": 8, "noise_mmag": 0.3}, JOINT_SECTORS, "ffi",
+                                   with_kepler=True, seed=1, target="joint_single")
+    delays, _, info = joint_time_delays(lc["time"], lc["flux"], lc["sector"])
+    assert info["cycle_count_unambiguous"]
+    dc = DetectConfig.from_mapping(settings(None)["detect"])
+    row = classify(delays, dc, target="j")
+    assert row["status"] == "not_detected", row["reason"]
+    return delays, dc, row, float(info["segment_length"])
+
+
+def _joint_injections(joint_single, porb, factor):
+    """(detected, at the right period) fractions of circular orbits at ``factor`` x the joint limit."""
+    delays, dc, row, seg = joint_single
+    limit = float(detection_limits(delays, porb=[porb], config=dc, detection=row)["asini_limit"].iloc[0])
+    detected = right = 0
+    for k in range(N_PHASES):
+        injected = delays.copy()
+        injected["tau"] += circular_curves(injected["time"].to_numpy(), porb, (k + 0.5) / N_PHASES, seg)[:, 0] * (
+            factor * limit)
+        r = classify(injected, dc, target="j")
+        detected += r["status"] != "not_detected"
+        right += r["status"] != "not_detected" and abs(r["peak_period"] / porb - 1.0) < 0.05
+    return detected / N_PHASES, right / N_PHASES
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("porb", [3000.0, 10_000.0])
+def test_the_joint_limit_is_right_within_a_factor_of_two(joint_single, porb):
+    assert _joint_injections(joint_single, porb, 2.0)[0] >= 0.6
+    assert _joint_injections(joint_single, porb, 0.5)[0] <= 0.25
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 17 (c): the joint detection's peak is an alias (~1,770 d) for orbits of "
+                                       "3000 d at twice the joint limit (0/16 within 5 per cent; docs/tess.md)")
+def test_the_joint_detection_finds_the_period_of_a_3000_day_orbit(joint_single):
+    assert _joint_injections(joint_single, 3000.0, 2.0)[1] >= 0.5
