@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from phasemod.io.canonical import make_lightcurve
-from phasemod.simulate.lightcurve import StarSpec, simulate_star
+from phasemod.simulate.lightcurve import StarSpec, pulsation_signal, simulate_star
 from phasemod.simulate.timestamps import (
     ffi_cadence_s,
     kepler_timestamps,
@@ -66,7 +66,7 @@ def tess_hare_timestamps(sectors, cadence=120.0, kepler_quarters=None, barycentr
 
 
 def simulate_tess_star(spec: StarSpec | dict, sectors, cadence=120.0, *, with_kepler: bool = False,
-                       tmag: float | None = None, seed: int = 0, target: str = "hare"):
+                       tmag: float | None = None, seed: int = 0, target: str = "hare", tess_phase_offsets=None):
     """Simulate a star observed by TESS (in ``sectors``), after Kepler with ``with_kepler``.
 
     Parameters
@@ -88,6 +88,11 @@ def simulate_tess_star(spec: StarSpec | dict, sectors, cadence=120.0, *, with_ke
         cadence (Kepler points keep ``spec.noise_mmag``'s level only without ``tmag``).
     seed, target : optional
         As :func:`~phasemod.simulate.lightcurve.simulate_star` (same draws for the same target).
+    tess_phase_offsets : array_like, optional
+        A passband phase offset [rad] per mode of the first star (``truth["modes"]`` order),
+        added to its phase in the TESS points only: mode j's TESS delays move by
+        ``-offset_j / (2 pi nu_j)``.  Exact for modes without wander (the default star);
+        the draws are the same as without it.
 
     Returns
     -------
@@ -103,6 +108,8 @@ def simulate_tess_star(spec: StarSpec | dict, sectors, cadence=120.0, *, with_ke
         first = cad[sector >= 0][0]
         spec = StarSpec.from_dict({**spec.to_dict(), "noise_mmag": tess_noise_mmag(float(tmag), float(first))})
     lc, truth = simulate_star(spec, seed=seed, target=target, timestamps=(time, quarter))
+    if tess_phase_offsets is not None:
+        lc["flux"] = lc["flux"].to_numpy() + _passband_change(time, sector >= 0, truth, tess_phase_offsets)
     # simulate_star sorts nothing (the stamps are increasing): the columns line up with the stamps
     out = make_lightcurve(lc["time"], lc["flux"], lc["flux_err"], lc["quarter"], dict(lc.attrs["provenance"]),
                           sector=sector, cadence=cad)
@@ -110,3 +117,17 @@ def simulate_tess_star(spec: StarSpec | dict, sectors, cadence=120.0, *, with_ke
                                    with_kepler=bool(with_kepler), tmag=tmag)
     truth.update(sectors=list(parse_sectors(sectors)), tess_cadence=str(cadence), with_kepler=bool(with_kepler))
     return out, truth
+
+
+def _passband_change(time, tess, truth, offsets):
+    """Flux change [mmag] of the TESS points when the first star's modes have phases ``phase + offsets``."""
+    modes = truth["modes"]
+    modes = modes[modes["star"] == 1] if "star" in modes else modes
+    offsets = np.asarray(offsets, dtype=float)
+    if offsets.size != len(modes):
+        raise ValueError(f"tess_phase_offsets: {offsets.size} values for {len(modes)} modes")
+    t, tau = np.asarray(time, dtype=float)[tess], np.asarray(truth["tau1"], dtype=float)[tess]
+    out = np.zeros(np.size(time))
+    out[tess] = (pulsation_signal(t, modes.assign(phase=modes["phase"] + offsets), tau, truth["t_ref"])
+                 - pulsation_signal(t, modes, tau, truth["t_ref"]))
+    return out
