@@ -224,6 +224,8 @@ def main(argv=None) -> int:
     parser.add_argument("--binaries", type=int, default=100)
     parser.add_argument("--binary-stride", type=int, default=1,
                         help="binary i is draw 100000 + stride * i (2 reuses a cache of the even draws)")
+    parser.add_argument("--first-single", type=int, default=0,
+                        help="index of the first single star (a second process can fill a shared --cache from elsewhere)")
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--config", help="YAML/JSON file of survey settings (default: the defaults)")
@@ -239,7 +241,7 @@ def main(argv=None) -> int:
         import yaml
 
         config = yaml.safe_load(Path(args.config).read_text())
-    work = [(args.seed, i, False, config, cache) for i in range(args.singles)]
+    work = [(args.seed, i, False, config, cache) for i in range(args.first_single, args.first_single + args.singles)]
     work += [(args.seed, 100000 + args.binary_stride * i, True, config, cache) for i in range(args.binaries)]
     start = time.time()
     out = Path(args.out)

@@ -51,7 +51,7 @@ from phasemod.timedelays.segments import recompute_mean_delays, weighted_mean_de
 
 __all__ = [
     "NOISE_COLUMNS", "mode_noise", "apply_noise_model", "deviations_of", "null_delays", "mode_deviations",
-    "pairwise_white_scales",
+    "pairwise_white_scales", "rank_one_responses", "tied_sign_groups",
 ]
 
 #: Columns of :func:`mode_noise` {column: (unit, description)}.
@@ -365,7 +365,167 @@ def deviations_of(delays: pd.DataFrame) -> dict:
     if len(names) < 2 or t.size < 6:
         return {}
     rows, dev = _one_pass(names, x, y_all, e_all, ok_all, np.where(ok_all, e_all, 1.0))
-    return {"names": names, "time": t, "errors": e_all, "usable": ok_all, "rows": rows, "deviations": dev}
+    out = {"names": names, "time": t, "errors": e_all, "usable": ok_all, "rows": rows, "deviations": dev,
+           "responses": None}
+    # the rank-one fit weighs each mode by its actual scatter about the others (the table's errors
+    # may be formal ones, several times off): the plain deviations' variance beyond the carried part
+    own = np.nanmean(np.where(ok_all, e_all, np.nan) ** 2, axis=0)
+    carried = np.array([r.get("shared_var", 0.0) for r in rows])
+    actual = np.nanmean(dev**2, axis=0) - carried
+    factor = np.sqrt(np.clip(np.divide(actual, own, out=np.ones_like(own), where=own > 0), 0.1, 1e3))
+    factor = np.where(np.isfinite(factor), factor, 1.0)
+    fit = rank_one_responses(x, y_all, e_all, ok_all, scatter=e_all * factor[None, :],
+                             groups=tied_sign_groups(delays, names))
+    if fit is not None:
+        # A common signal seen by several modes with unequal responses (a real orbit measured
+        # unequally, the companion's modes of a PB2 in antiphase): every mode's deviation from the
+        # others' estimate of it, scaled by its own jointly fitted response, so that nothing of the
+        # signal is left in any deviation (subtracting the others' mean leaves (r_j - <r>) s).
+        out["deviations"], shared = fit.pop("deviations"), fit.pop("shared_var")
+        out["rows"] = [{**row, "shared_var": float(v)} if np.isfinite(v) else row for row, v in zip(rows, shared)]
+        out["responses"] = fit
+    return out
+
+
+#: Modes whose response to the common signal must be significant (|z| of the regression on the
+#: other modes' estimate) before the rank-one deviations replace the plain ones.
+_RANK_ONE_MIN_MODES = 2
+_RANK_ONE_MIN_Z = 5.0
+_ALS_ITERATIONS = 40
+
+
+def _detrended(x, y_all, e_all, ok_all):
+    """Each mode's delays without its weighted offset and gradient (0 where not usable)."""
+    out = np.zeros_like(y_all)
+    for j in range(y_all.shape[1]):
+        ok = ok_all[:, j]
+        if ok.sum() >= 3:
+            design = np.column_stack([np.ones(ok.sum()), x[ok]]) / e_all[ok, j][:, None]
+            coef = np.linalg.lstsq(design, y_all[ok, j] / e_all[ok, j], rcond=None)[0]
+            out[ok, j] = y_all[ok, j] - design @ coef * e_all[ok, j]
+    return out
+
+
+def _leave_one_out(y, w, r, j, var_y=None, groups=None):
+    """The signal estimated from every mode but ``j`` with responses ``r`` [s], and its variance [s^2] per segment.
+
+    The variance is that of weights ``w`` being inverse variances, or, with
+    ``var_y`` (the delays' variances under another error model), under that one.
+    With ``groups`` (:func:`tied_sign_groups`), the modes of ``j``'s group are
+    left out too (where any other mode remains): a partner that beats with
+    ``j`` carries the beat in antiphase.
+    """
+    keep = np.arange(r.size) != j
+    if groups is not None and np.any(groups != groups[j]):
+        keep = groups != groups[j]
+    den = (w[:, keep] * r[keep] ** 2).sum(axis=1)
+    num = (w[:, keep] * r[keep] * y[:, keep]).sum(axis=1)
+    ok = den > 0
+    s = np.divide(num, den, out=np.zeros_like(num), where=ok)
+    spread = den if var_y is None else ((w[:, keep] * r[keep]) ** 2 * var_y[:, keep]).sum(axis=1)
+    var = np.divide(spread, den**2, out=np.full_like(den, np.inf), where=ok)
+    return s, var, ok
+
+
+def rank_one_responses(x, y_all, e_all, ok_all, scatter=None, groups=None):
+    """Every mode's response to one common signal, fitted jointly: ``tau_j(t) = r_j s(t) + noise``.
+
+    A weighted rank-one fit (alternating least squares, signs free, so that
+    the companion's modes of a PB2 get ``r < 0``), started from the leading
+    singular vector of the whitened delays and refined with leave-one-out
+    regressions: mode ``j``'s response is its regression on the signal the
+    *other* modes give (``s_{-j}``, with their responses), corrected for the
+    dilution by ``s_{-j}``'s own noise, so that a mode's own noise does not
+    make its response.  Each mode's deviation is then ``tau_j - r_j s_{-j}``
+    (offset and gradient removed), which holds no part of the signal when
+    the responses are right, whatever they are.
+
+    The fit is used only where the common signal is real: at least
+    ``_RANK_ONE_MIN_MODES`` modes must follow the other modes' estimate at
+    ``|z| >= _RANK_ONE_MIN_Z`` (one mode's own wander never passes: the
+    others' estimate does not contain it).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Scaled segment times (-0.5..0.5).
+    y_all, e_all : numpy.ndarray
+        Delays and errors [s], segments x modes.
+    ok_all : numpy.ndarray
+        Usable entries (bool).
+    scatter : numpy.ndarray, optional
+        The delays' actual noise [s] (segments x modes) that weighs the fit
+        and corrects its dilution (default ``e_all``); ``shared_var`` is
+        given in the noise of ``e_all``, the errors the deviations are used with.
+    groups : numpy.ndarray, optional
+        :func:`tied_sign_groups` of the modes: the modes of a group beat with
+        each other and are left out of each other's estimate of the signal.
+
+    Returns
+    -------
+    dict or None
+        ``r`` (responses, in units of their weighted rms, signed so that the
+        weighted mean's is positive), ``z`` (each mode's
+        leave-one-out significance), ``deviations`` [s] (segments x modes,
+        NaN where not measured) and ``shared_var`` [s^2] (the mean variance
+        that ``r_j s_{-j}`` carries into each deviation); None with fewer
+        than three modes or no common signal.
+    """
+    n_modes = y_all.shape[1]
+    if n_modes < 3:
+        return None
+    scatter = e_all if scatter is None else scatter
+    w = np.where(ok_all, 1.0 / np.where(ok_all, scatter, 1.0) ** 2, 0.0)
+    var_table = np.where(ok_all, e_all, 0.0) ** 2
+    y = _detrended(x, y_all, np.where(ok_all, scatter, 1.0), ok_all)
+    white = y * np.sqrt(w)
+    vt = np.linalg.svd(white, full_matrices=False)[2]
+    r = np.where(np.abs(vt[0]) > 0, np.sign(vt[0]), 1.0)
+    for _ in range(_ALS_ITERATIONS):
+        den = (w * r**2).sum(axis=1)
+        s = np.divide((w * r * y).sum(axis=1), den, out=np.zeros(den.size), where=den > 0)
+        ss = (w * s[:, None] ** 2).sum(axis=0)
+        r = np.divide((w * s[:, None] * y).sum(axis=0), ss, out=np.zeros(n_modes), where=ss > 0)
+        scale = np.sqrt(np.mean(r**2))
+        if not scale > 0:
+            return None
+        r = r / scale
+    z = np.zeros(n_modes)
+    for _ in range(3):
+        for j in range(n_modes):
+            s_j, var_j, ok = _leave_one_out(y, w, r, j, groups=groups)
+            ok = ok & ok_all[:, j]
+            if ok.sum() < 6:
+                continue
+            wj = w[ok, j]
+            sxx = np.sum(wj * s_j[ok] ** 2)
+            sxy = np.sum(wj * s_j[ok] * y[ok, j])
+            z[j] = sxy / np.sqrt(sxx) if sxx > 0 else 0.0
+            # errors in the regressor dilute the slope towards 0: take the noise's share out
+            signal = sxx - np.sum(wj * var_j[ok])
+            if signal > 0.25 * sxx:
+                r[j] = sxy / signal
+    if np.sum(np.abs(z) >= _RANK_ONE_MIN_Z) < _RANK_ONE_MIN_MODES:
+        return None
+    deviations = np.full_like(y_all, np.nan)
+    shared = np.full(n_modes, np.nan)
+    for j in range(n_modes):
+        s_j, var_j, ok = _leave_one_out(y, w, r, j, var_table, groups)
+        good = ok & ok_all[:, j]
+        if good.sum() < 6:
+            continue
+        d = y[good, j] - r[j] * s_j[good]
+        e = e_all[good, j]
+        design = np.column_stack([np.ones(good.sum()), x[good]])
+        coef = np.linalg.lstsq(design / e[:, None], d / e, rcond=None)[0]
+        deviations[good, j] = d - design @ coef
+        shared[j] = float(np.mean(r[j] ** 2 * var_j[good]))
+    # responses in units of their weighted rms, signed like the weighted mean's (the modes of the
+    # star that carries the mean's weight at +1; a PB2's mean can nearly cancel)
+    wm = w.sum(axis=0)
+    norm = np.sqrt(np.sum(wm * r**2) / np.sum(wm)) * (1.0 if np.sum(wm * r) >= 0 else -1.0)
+    norm = norm if abs(norm) > 0 else 1.0
+    return {"r": r / norm, "z": z, "deviations": deviations, "shared_var": shared}
 
 
 def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0, deviations: dict | None = None):
@@ -403,17 +563,79 @@ def null_delays(delays: pd.DataFrame, n_draws: int = 16, seed: int = 0, deviatio
     if not dev:
         return _matrices(delays)[1], None
     names, e_all, ok_all, rows = dev["names"], dev["errors"], dev["usable"], dev["rows"]
+    d = dev["deviations"]
+    w = np.where(ok_all & np.isfinite(d), 1.0 / np.where(ok_all, e_all, 1.0) ** 2, 0.0)
+    wsum = w.sum(axis=1, keepdims=True)
+    w = np.divide(w, wsum, out=np.zeros_like(w), where=wsum > 0)
     # d_j also carries the other modes' noise through the fitted shapes (shared_var per point):
     # shrink each deviation so that its white part is the mode's own, as in the mean.
     shared = np.array([r.get("shared_var", 0.0) for r in rows])
     own = np.nanmean(np.where(ok_all, e_all, np.nan) ** 2, axis=0)
-    d = dev["deviations"] * np.sqrt(own / (own + shared))[None, :]
-    w = np.where(ok_all & np.isfinite(d), 1.0 / np.where(ok_all, e_all, 1.0) ** 2, 0.0)
-    wsum = w.sum(axis=1, keepdims=True)
-    w = np.divide(w, wsum, out=np.zeros_like(w), where=wsum > 0)
-    signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(names), n_draws))
-    curves = np.nan_to_num(w * d) @ signs
+    shrink = np.sqrt(own / (own + shared))
+    # Two used modes that beat with each other move in antiphase and cancel in the weighted mean:
+    # they share one sign, so that they cancel in the curves too.  With the rank-one deviations
+    # they share the estimate of the signal (their group is left out of it), so the group is
+    # shrunk as one: its own noise against the shared estimate's, carried with sum_j w_j r_j.
+    group = tied_sign_groups(delays, names)
+    fit = dev.get("responses")
+    for g in np.unique(group):
+        members = group == g
+        if fit is None or members.sum() < 2:
+            continue
+        r, wbar = fit["r"][members], w[:, members].mean(axis=0)
+        var_s = np.nanmean(np.divide(shared[members], r**2, out=np.full(r.size, np.nan), where=r != 0))
+        own_g = np.sum(wbar**2 * own[members])
+        carried = np.sum(wbar * r) ** 2 * var_s
+        if np.isfinite(carried) and own_g > 0:
+            shrink[members] = np.sqrt(own_g / (own_g + carried))
+    signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(names), n_draws))[group]
+    curves = np.nan_to_num(w * d * shrink[None, :]) @ signs
     return dev["time"], curves
+
+
+def _segment_length(delays: pd.DataFrame) -> float:
+    """Segment length [d] of a delay table: its attribute, else the median segment or spacing."""
+    if delays.attrs.get("segment_length"):
+        return float(delays.attrs["segment_length"])
+    if {"segment_start", "segment_end"} <= set(delays.columns):
+        return float(np.nanmedian(delays["segment_end"] - delays["segment_start"]))
+    t = np.unique(delays["time"].to_numpy(dtype=float))
+    return float(np.median(np.diff(t))) if t.size > 1 else np.inf
+
+
+def tied_sign_groups(delays: pd.DataFrame, names=None) -> np.ndarray:
+    """Group index per mode: modes close enough in frequency to beat with each other share a group.
+
+    Two used modes ``delta`` apart beat: each one's phase swings at
+    ``delta`` because of the other, in antiphase, and with the weights of
+    the mean (inverse variance, ~ amplitude squared) the two swings cancel in
+    the weighted mean.  A beat the segments can follow is slower than their
+    Nyquist frequency, ``delta < 1 / (2 segment length)``.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        Time-delay table with a ``frequency`` column [c/d] (without one, every mode is its own group).
+    names : list, optional
+        Mode labels in the order wanted (default: the sorted labels).
+
+    Returns
+    -------
+    numpy.ndarray
+        Integer group per mode (the index of the group's first mode).
+    """
+    modes = delays[delays["mode"] != "mean"]
+    names = sorted(set(modes["mode"])) if names is None else list(names)
+    group = np.arange(len(names))
+    if "frequency" not in modes or len(names) < 2:
+        return group
+    freq = modes.groupby("mode")["frequency"].first().reindex(names).to_numpy(dtype=float)
+    limit = 0.5 / _segment_length(delays)
+    for j in range(len(names)):
+        for k in range(j):
+            if np.isfinite(freq[j]) and np.isfinite(freq[k]) and abs(freq[j] - freq[k]) < limit:
+                group[group == group[j]] = group[k]
+    return group
 
 
 def mode_deviations(delays: pd.DataFrame, deviations: dict | None = None) -> list:

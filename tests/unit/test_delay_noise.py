@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from phasemod import detection, orbit, timedelays
+from phasemod.timedelays import noise
 
 SEG = 10.0
 
@@ -189,3 +190,95 @@ def test_red_wander_of_the_dominant_mode_is_not_an_orbit_but_a_common_orbit_is()
     assert loud >= 4  # the problem is real (5 of 12 when this test was written)
     assert flagged <= loud // 3  # (1 of 12)
     assert found >= 11
+
+
+# --- the rank-one orbit-free deviations (every mode's response to the orbit fitted at once) -------------
+
+def _unequal_orbit_star(rng, responses, formal, porb, asini, with_orbit=True):
+    """Modes that see one orbit with unequal responses (negative: the companion of a PB2), white noise."""
+    t = 55000 + SEG * np.arange(147) + 5.0
+    orb = orbit.time_delay_series(t, porb=porb, asini=asini, e=0.3, varpi=1.0, tp=55100.0, segment_length=SEG)
+    tau = [(r * orb if with_orbit else 0.0) + s * rng.standard_normal(t.size) for r, s in zip(responses, formal)]
+    return timedelays.apply_noise_model(table(t, tau, [np.full(t.size, s) for s in formal]))
+
+
+@pytest.mark.parametrize("responses, formal, porb, asini", [
+    ([1.0, 0.978, 1.0], [3.0, 4.0, 5.0], 87.0, 95.0),  # the injection lost by fitting one mode's response alone
+    ([1.0, 0.85, 1.15, 0.7, 1.3], [2.0, 3.0, 4.0, 5.0, 6.0], 272.0, 180.0),
+    ([1.0, 1.0, -0.8, -0.9, 1.0], [3.0, 3.0, 4.0, 4.0, 5.0], 150.0, 60.0),  # PB2: the companion's modes in antiphase
+])
+def test_an_orbit_seen_unequally_by_the_modes_does_not_leak_into_the_null_curves(responses, formal, porb, asini):
+    # The same noise with and without the orbit: the orbit-free curves must be the same noise (their
+    # highest peaks no higher), and the responses those injected (relative to each other).  Subtracting
+    # the others' mean leaves (r_j - <r>) s in each deviation: 87 d, 95 s at responses 1/0.978/1 raised the
+    # curves' highest peaks to an effective threshold of S/N 7.0 (6.1 for the PB2) against 4.0 without the orbit.
+    for seed in (1, 2):
+        with_orbit = _unequal_orbit_star(np.random.default_rng(seed), responses, formal, porb, asini)
+        without = _unequal_orbit_star(np.random.default_rng(seed), responses, formal, porb, asini, with_orbit=False)
+        a, b = detection.classify(with_orbit), detection.classify(without)
+        assert a["status"] == "binary" and a["peak_period"] == pytest.approx(porb, rel=0.03)
+        assert a["null_snr_mean"] < b["null_snr_mean"] + 0.5 and a["null_snr_std"] < 2 * b["null_snr_std"] + 0.3
+        assert a["snr_threshold_effective"] < b["snr_threshold_effective"] + 0.5
+        fit = noise.deviations_of(with_orbit)["responses"]
+        truth = np.array(responses) / responses[0]
+        assert fit["r"] / fit["r"][0] == pytest.approx(truth, abs=0.03)
+
+
+def test_rank_one_fit_is_not_used_for_a_single_star_whose_dominant_mode_wanders():
+    # one mode's own wander is not a signal common to several modes: the others' estimate lacks it
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        t, formal, tau = _wandering_single(rng, 8.0)
+        d = timedelays.apply_noise_model(table(t, tau, [np.full(t.size, s) for s in formal]))
+        assert noise.deviations_of(d)["responses"] is None
+
+
+def test_null_fap_of_single_stars_with_wandering_modes_is_not_piled_up_near_zero():
+    # single stars, several modes wandering on their own: the FAP of the highest peak against the star's
+    # own orbit-free curves is ~uniform (conservative at most): no more of them below 0.05 than 3 sigma
+    # above 5 per cent
+    rng = np.random.default_rng(11)
+    faps = []
+    for _ in range(60):
+        t = 55000 + SEG * np.arange(147) + 5.0
+        formal = rng.uniform(2.0, 8.0, 5)
+        tau = [s * rng.standard_normal(t.size) for s in formal]
+        for j in rng.choice(5, 2, replace=False):
+            tau[j] = tau[j] + ou_wander(rng, t, rng.uniform(2.0, 8.0), 100.0)
+        d = timedelays.apply_noise_model(table(t, tau, [np.full(t.size, s) for s in formal]))
+        faps.append(detection.classify(d)["fap_null"])
+    faps = np.array(faps)
+    assert np.isfinite(faps).all()
+    assert np.sum(faps < 0.05) <= 3 + 3 * np.sqrt(60 * 0.05)
+    assert np.sum(faps < 0.5) >= 15  # not all pushed to 1 either
+
+
+def test_two_modes_that_beat_with_each_other_keep_one_sign_in_the_null_curves():
+    # Used modes 1/60 c/d apart beat: each one's phase swings at 60 d because of the other, in antiphase,
+    # and with the mean's weights the swings cancel in the mean.  Beside an orbit (the signal common to
+    # the modes, which the deviations remove) the beat stays in the two modes' deviations, and with
+    # random signs it would add up in half of the orbit-free curves (a 4.9-d binary at S/N 49 got
+    # curves at FAP 6e-3).
+    rng = np.random.default_rng(5)
+    t = 55000 + SEG * np.arange(147) + 5.0
+    formal = np.array([2.0, 4.0, 5.0, 6.0])
+    beat = np.sin(2 * np.pi * t / 60.0)
+    orb = orbit.time_delay_series(t, porb=300.0, asini=60.0, e=0.1, varpi=1.0, tp=55100.0, segment_length=SEG)
+    tau = [orb + s * rng.standard_normal(t.size) for s in formal]
+    tau[0] = tau[0] + 20.0 * beat
+    tau[1] = tau[1] - 20.0 * (formal[1] / formal[0]) ** 2 * beat  # w0 b0 = w1 b1
+    d = table(t, tau, [np.full(t.size, s) for s in formal])
+    freq = {"0": 12.0, "1": 12.0 + 1 / 60.0, "2": 15.3, "3": 18.7}
+    d["frequency"] = d["mode"].map(freq)
+    assert list(noise.tied_sign_groups(d)) == [0, 0, 2, 3]
+    x = np.column_stack([np.sin(2 * np.pi * t / 60.0), np.cos(2 * np.pi * t / 60.0)])
+
+    def beat_amplitude(table_):
+        tn, curves = timedelays.null_delays(table_, n_draws=200)
+        return np.sqrt(np.mean(np.sum(np.linalg.lstsq(x, curves, rcond=None)[0] ** 2, axis=0)))
+
+    tied, free = beat_amplitude(d), beat_amplitude(d.drop(columns="frequency"))
+    noise_level = beat_amplitude(table(t, [s * rng.standard_normal(t.size) for s in formal],
+                                       [np.full(t.size, s) for s in formal]))
+    assert free > 5 * noise_level  # the problem is real
+    assert tied < 2 * noise_level

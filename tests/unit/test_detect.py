@@ -313,6 +313,10 @@ def test_kic9651065_is_a_binary_at_its_published_period():
     assert row["status"] == "binary", row["reason"]
     assert row["peak_period"] == pytest.approx(272.4, rel=0.03)
     assert row["n_spurious"] == 0 and row["consistency_p"] > 0.01
+    # Its nine modes see the orbit unequally (160-280 s): with each deviation taken from the others'
+    # mean the orbit leaked into the star's orbit-free curves (FAP 4.2e-3 on these formal-error
+    # delays); with every mode's response fitted at once, 6e-7.
+    assert row["fap_null"] < 1e-4
 
 
 def test_running_median_is_numpy_nanmedian_of_the_windows_bit_for_bit():
