@@ -312,19 +312,28 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
     n_draws : int, optional
         Posterior samples for the RV band.
 
+    A middle panel shows the delays' residuals about the fitted model (each
+    point averaged over its own window, the fit's linear terms removed) with
+    their rms and chi^2 per point at the formal errors.
+
     Returns
     -------
     matplotlib.figure.Figure
         Artists labelled by ``gid``: ``delays1``/``delays2`` (points),
+        ``residuals1``/``residuals2``,
         ``delay_model1``/``delay_model2``, ``rv1``/``rv2`` (points),
         ``rv_model1``/``rv_model2``, ``rv_band1``/``rv_band2``.
     """
     o = _best_orbit(result)
     porb, tp = o["porb"], o["t_p"]
     two = np.isfinite(o["asini2"])
-    fig = _figure((7.0, 7.0))
-    ax_t, ax_p = fig.subplots(2, 1)
+    fig = _figure((7.0, 8.4))
+    grid = fig.add_gridspec(3, 1, height_ratios=[3.0, 1.3, 3.0])
+    ax_t, ax_p = fig.add_subplot(grid[0]), fig.add_subplot(grid[2])
     rv_t, rv_p = ax_t.twinx(), ax_p.twinx()
+    ax_r = fig.add_subplot(grid[1], sharex=ax_t)  # residuals of the delays about the fitted model
+    ax_r.axhline(0.0, color="0.5", lw=0.8)
+    chi2_text = []
     sets = [(1, getattr(result, "data", None), o["asini"], o["varpi"], "C0")]
     if two:
         sets.append((2, getattr(result, "data2", None), o["asini2"], o["varpi"] + np.pi, "C3"))
@@ -347,6 +356,12 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
                 tau_b.append(np.sum(w[sel] * tau[sel]) / w[sel].sum())
                 err_b.append(1 / np.sqrt(w[sel].sum()))
         ax_p.errorbar(ph_b, tau_b, err_b, fmt="o", ms=4, color=colour, gid=f"delays{k}")
+        # each point's own averaging window, as the fit's likelihood uses it
+        resid = tau - segment_mean_delay(data.time, porb, asini, o["e"], varpi, tp, data.segment_length)
+        ax_r.errorbar(data.time, resid, data.tau_err, fmt=".", ms=2, color=colour, alpha=0.5, lw=0.5,
+                      gid=f"residuals{k}")
+        chi2_text.append(f"star {k}: rms {np.sqrt(np.mean(resid**2)):.3g} s, "
+                         f"chi2/N {np.mean((resid / data.tau_err) ** 2):.3g} (formal errors)")
         seg = float(np.median(data.segment_length))
         tm = np.linspace(data.time.min(), data.time.max(), 4000)
         ax_t.plot(tm, segment_mean_delay(tm, porb, asini, o["e"], varpi, tp, seg), color=colour, lw=0.8,
@@ -373,7 +388,10 @@ def plot_orbit_rv(result, path, title=None, n_phase_bins=20, n_draws=200) -> Fig
                           gid=f"rv{k}", label=f"RV, star {k}")
             rv_p.errorbar(np.mod((rv.time[sel] - tp) / porb, 1.0), rv.rv[sel], rv.rv_err[sel], fmt="s", ms=3,
                           color=rv_colour, gid=f"rv{k}")
-    ax_t.set_xlabel("time [BJD - 2400000]")
+    ax_r.set_xlabel("time [BJD - 2400000]")
+    ax_r.set_ylabel("residual [s]")
+    if chi2_text:
+        ax_r.set_title("; ".join(chi2_text), fontsize=7)
     ax_p.set_xlabel("orbital phase (0 = periastron)")
     for ax in (ax_t, ax_p):
         ax.set_ylabel("time delay [s]")

@@ -284,6 +284,15 @@ def test_orbit_figure_shows_delays_rvs_and_the_solution(sb1_fits, tmp_path):
     s = joint.summary
     assert 0.5 * (y.max() - y.min()) == pytest.approx(s["k1"], rel=0.02)
     assert 0.5 * (y.max() + y.min()) == pytest.approx(s["gamma"] - s["k1"] * s["e"] * np.cos(s["varpi"]), abs=0.5)
+    # the residual panel: about the fitted orbit the simulated delays scatter as their errors say
+    # (without the orbit, or with the fit's offsets left in, chi2 per point would be >> 1)
+    res = [c for ax in fig.axes for c in ax.get_children() if c.get_gid() == "residuals1"][0]
+    r = np.asarray(res.get_ydata(), float)
+    assert 0.5 < np.mean((r / joint.data.tau_err) ** 2) < 2.0
+    # and they no longer follow the orbit (if it were not subtracted, the correlation would be ~0.35 here)
+    d = joint.data
+    model = orbit.time_delay(d.time, s["porb"], s["asini"], s["e"], s["varpi"], s["t_p"])
+    assert abs(np.corrcoef(r, model)[0, 1]) < 3 / np.sqrt(r.size)
     fig_pm = plot_orbit_rv(pm, tmp_path / "sb1_pm.png")  # PM only: the predicted RV curve, no RV points
     gids = {a.get_gid() for ax in fig_pm.axes for a in ax.get_children()}
     assert "rv_band1" in gids and "rv1" not in gids
