@@ -10,6 +10,18 @@ memory before the stage (imports and the input table), the peak, and the estimat
 QUARTERS: Kepler quarters of 1-min data (``2-2``: 0.13 million points, ``2-5``: 0.52 million,
 ``1-17``: 2.04 million; the last takes ~12 min on 2 cores). STAGE: ingest, filter, frequencies,
 timedelays (default: all four, in order).
+
+A whole batch, as the survey's jobs see it (issue 18: the largest job must stay within 1 GB)::
+
+    python benchmarks/bench_stage_memory.py --batch 50 --repo before=/tmp/before --repo after=. \
+        --out docs/performance/memory/stages_50.md
+
+runs each stage's workflow script on one batch of the survey benchmark's first N realistic
+stars (15 per cent binaries, Kepler Q1-17 long cadence) in a fresh process per job, for each
+checkout side by side, with the environment its workflow gives its jobs, and records each job's
+peak resident memory and CPU seconds (:mod:`bench_startup`, which also checks that the
+checkouts' tables are identical).  Every option after ``--batch N`` goes to
+``bench_startup.py``.
 """
 
 from __future__ import annotations
@@ -83,7 +95,20 @@ def run(stage: str, folder: Path) -> dict:
             "seconds": round(time.perf_counter() - start, 1), "status": str(status.loc[0, "status"])}
 
 
+def batch(argv) -> None:
+    """``--batch N [bench_startup options]``: the workflow's jobs on one batch of N survey stars."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_startup  # noqa: E402 - the job harness, a sibling benchmark
+
+    bench_startup.main(["--n", argv[0], "--mix", "survey", "--repeats", "1", "--work",
+                        str(WORK / f"batch_{argv[0]}"), "--stages", "ingest", "filter", "frequencies", "timedelays",
+                        "detect", *argv[1:]])
+
+
 def main(argv) -> None:
+    if argv and argv[0] == "--batch":
+        batch(argv[1:])
+        return
     if argv and argv[0] == "--stage":  # the child process
         print(json.dumps(run(argv[1], Path(argv[2]))))
         return

@@ -17,9 +17,10 @@ resource usage:
   its Parquet tables, the science of ``--n`` stars).
 
 The checkouts alternate script by script and repeat ``--repeats`` times; the
-table gives the least CPU seconds (user + system; one BLAS / OpenMP thread,
-as the workflow's jobs run) and the largest peak resident memory of the
-repeats.  The first repeat also compiles or loads each checkout's numba cache,
+table gives the least CPU seconds (user + system) and the largest peak
+resident memory of the repeats.  Each child gets the environment its
+checkout's workflow gives its jobs (``JOB_ENVIRONMENT`` in rules/common.smk:
+one BLAS / OpenMP thread, and since issue 18 a fixed glibc mmap threshold).  The first repeat also compiles or loads each checkout's numba cache,
 so use at least 2.  Each checkout runs its own chain of stages on the same
 targets table, and the benchmark compares every table the checkouts wrote
 (``pandas.testing.assert_frame_equal``, exact), so it also checks that a
@@ -49,7 +50,7 @@ STAGES = ("ingest", "filter", "frequencies", "timedelays", "detect", "fit")
 PARAMS = {
     "ingest": ("seed", "simulate", "ingest"),
     "filter": ("filter",),
-    "frequencies": ("frequencies", "timedelays", "ingest"),
+    "frequencies": ("frequencies", "timedelays"),
     "timedelays": ("timedelays",),
     "detect": ("seed", "m1", "detect", "limits", "completeness", "injections", "frequencies", "timedelays",
                "figures"),
@@ -136,10 +137,21 @@ def child(mode: str, script: str, spec_path: str) -> None:
     exec(compile(source, script, "exec"), {"__name__": "__main__", "__file__": script, "snakemake": Job(spec)})
 
 
+def job_environment(repo: Path) -> dict:
+    """The environment the checkout's workflow gives its jobs (``JOB_ENVIRONMENT`` of rules/common.smk).
+
+    Checkouts from before that dictionary set only one BLAS / OpenMP thread.
+    """
+    text = (repo / "rules" / "common.smk").read_text()
+    start = text.find("JOB_ENVIRONMENT = {")
+    if start < 0:
+        return {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    return ast.literal_eval(text[text.index("{", start):text.index("}", start) + 1])
+
+
 def measure(repo: Path, mode: str, stage: str, spec_path: Path) -> dict:
     """CPU seconds and peak memory of one child process running ``stage``'s script from ``repo``."""
-    env = {**os.environ, "PYTHONPATH": str(repo), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "MKL_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    env = {**os.environ, "PYTHONPATH": str(repo), "MPLBACKEND": "Agg", **job_environment(repo)}
     script = repo / "scripts" / f"{stage}.py"
     start = time.perf_counter()
     proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--child", mode, str(script),
