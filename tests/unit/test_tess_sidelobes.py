@@ -4,7 +4,7 @@ Its phase-modulation sidelobes (nu +- 1/P, 0.1 c/d for P = 10 d) are resolved by
 beyond 1 / segment_length (10-d segments) from their mode, where the frequency extraction took them for
 modes: measured, then left out of the short-orbit segments and subtracted, they took part of the orbit's
 phase modulation with them (the delays came out 0.87 x the injected ones for the hare below, a1 sin i / c
-54.0 s for 60 s).
+54.0 s for 60 s).  Kepler's short orbits had the same bias (the last test).
 """
 
 import numpy as np
@@ -15,6 +15,7 @@ from phasemod import analyse
 from phasemod.constants import DAY
 from phasemod.orbit import time_delay_series
 from phasemod.photometry.frequencies import used_sidelobes
+from phasemod.simulate.lightcurve import simulate_star
 from phasemod.simulate.tess import simulate_tess_star
 
 
@@ -40,9 +41,8 @@ def test_the_orbit_sidelobes_are_not_used_as_modes(cvz_ten_day_binary):
     assert picked.sum() >= 3
 
 
-def test_the_delays_carry_the_whole_orbit(cvz_ten_day_binary):
-    """The mean delays against the injected ones (smoothed over the segments): slope 1 within 3 sigma."""
-    result, truth = cvz_ten_day_binary
+def _slope(result, truth):
+    """Least-squares slope of the mean delays on the injected segment-averaged ones (offset, gradient free)."""
     d = result.delays[result.delays["mode"] == "mean"]
     length = float(result.segments["segment_length"])
     true = time_delay_series(d["time"].to_numpy(), truth["porb"], truth["asini"], truth["e"], truth["varpi"],
@@ -52,7 +52,25 @@ def test_the_delays_carry_the_whole_orbit(cvz_ten_day_binary):
     coef, *_ = np.linalg.lstsq(design, d["tau"].to_numpy() * w, rcond=None)
     chi2 = np.sum((d["tau"].to_numpy() * w - design @ coef) ** 2) / (len(d) - 3)
     err = np.sqrt(np.linalg.inv(design.T @ design)[0, 0] * max(chi2, 1.0))
-    assert abs(coef[0] - 1.0) < 3.0 * err, (coef[0], err)
+    return coef[0], err
+
+
+def test_the_delays_carry_the_whole_orbit(cvz_ten_day_binary):
+    """The mean delays against the injected ones (smoothed over the segments): slope 1 within 3 sigma."""
+    slope, err = _slope(*cvz_ten_day_binary)
+    assert abs(slope - 1.0) < 3.0 * err, (slope, err)
+
+
+@pytest.mark.slow
+def test_kepler_short_orbit_delays_carry_the_whole_orbit():
+    """The same in four years of Kepler data: an 8-d orbit's sidelobes (0.125 c/d) beyond the 10-d segments'
+    resolution had been used as modes too (slope 0.78 +- 0.02, a1 sin i / c 47.8 s for 60)."""
+    spec = {"porb": 8.0, "asini": 60.0, "e": 0.1, "varpi": 1.0, "phi_p": 0.3, "n_modes": 8, "noise_mmag": 1.0}
+    lc, truth = simulate_star(spec, seed=1, target="kep")
+    result = analyse(lc, target="kep")
+    assert result.status == "binary"
+    slope, err = _slope(result, truth)
+    assert abs(slope - 1.0) < 3.0 * err, (slope, err)
 
 
 def test_a1sini_of_the_ten_day_orbit_within_three_sigma(cvz_ten_day_binary):
