@@ -21,7 +21,8 @@ from phasemod.timedelays.segments import TRIG_CACHE_POINTS
 
 __all__ = ["NoModes", "find_modes", "partners_and_sidelobes", "harmonic_amplitudes", "orbit_sidelobes", "neighbours", "delay_curve",
            "modulated_sinusoids",
-           "MAX_SECOND_PASS_ERROR_GROWTH", "formal_error_growth", "target_time_delays", "filtered_star_delays", "star_time_delays"]
+           "MAX_SECOND_PASS_ERROR_GROWTH", "formal_error_growth",
+           "MIRROR_AMPLITUDE_FACTOR", "MAX_SIDELOBE_RATIO", "target_time_delays", "filtered_star_delays", "star_time_delays"]
 
 
 class NoModes(ValueError):
@@ -128,6 +129,13 @@ def harmonic_amplitudes(delays: pd.DataFrame, mode: str, porb: float, n_harmonic
     return amp / smear, sd / smear
 
 
+#: A pick and its mirror image about a used mode (``2 nu_j - nu``) whose amplitudes agree within this
+#: factor are that mode's two k-th sidelobes (:func:`orbit_sidelobes`).
+MIRROR_AMPLITUDE_FACTOR = 1.5
+#: ... if each is at most this fraction of the mode's amplitude (J1 / J0 = 0.5 at alpha ~ 1 rad).
+MAX_SIDELOBE_RATIO = 0.5
+
+
 def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float, tolerance: float,
                     delays: pd.DataFrame, max_harmonic: int = 5, factor: float = 3.0) -> np.ndarray:
     """Which candidate picks lie where, and as strong as, the orbit the delays show puts a used mode's sidelobes.
@@ -138,15 +146,18 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
     ``a_k`` in that mode's delays (:func:`harmonic_amplitudes`, measured on the
     mode's own delays, so that the two stars of a PB2 each predict their own, or
     on the weighted mean, for a mode whose own sidelobes were both subtracted in
-    the first pass and whose delays show no orbit any more, or on any other used
-    mode whose delays show that harmonic at 3 sigma, for when the mean has lost
-    the orbit too).  A
+    the first pass and whose delays show no orbit any more).  A
     candidate pick at one of them (within ``tolerance`` x (1 + k) / 2 [c/d]) whose
     amplitude ratio to that mode lies within ``factor`` of the prediction (the
     prediction's own 2-sigma range widened so) is the orbit's signal, whatever else
     it might also be taken for (a chance match of a combination of two stronger
     picks is the common case: subtracting it at a fixed phase removes part of that
-    mode's phase modulation, half of it for a first sidelobe).
+    mode's phase modulation, half of it for a first sidelobe).  A candidate is
+    kept too where a pick lies at its mirror image ``2 nu_j - nu`` (the other
+    side of the multiplet) with an amplitude within
+    :data:`MIRROR_AMPLITUDE_FACTOR` of its own, and its amplitude ratio to the
+    mode is at most :data:`MAX_SIDELOBE_RATIO`: the pair is that mode's phase
+    modulation, whatever its delays still show.
 
     Parameters
     ----------
@@ -187,23 +198,27 @@ def orbit_sidelobes(modes: pd.DataFrame, candidates, porb: float, window: float,
             n = int(np.argmin(np.abs(d - harmonics / porb)))
             if abs(d - harmonics[n] / porb) >= tolerance * (1 + harmonics[n]) / 2:
                 continue
-            for key in [str(q) for q in range(used.size)] + ["mean"]:
+            for key in (str(p), "mean"):
                 if key not in predicted:
                     predicted[key] = harmonic_amplitudes(delays, key, porb, harmonics.size)
             ratio = amp[i] / amp[j]
-            # this mode's own delays and the mean, and any other mode whose delays show this harmonic at
-            # 3 sigma: all modes of one star share its orbit, and where the first pass subtracted the
-            # sidelobes of the strongest modes (the usual case for a short orbit with large ones), the
-            # mean and those modes' own delays have lost most of it (rat012 of the oracle test: 0.0 and 0.5
-            # of the orbit in the two strongest modes, 24 s in the mean against 130-170 s in the others)
-            others = [str(q) for q in range(used.size) if q != p
-                      and predicted[str(q)][0][n] >= 3.0 * predicted[str(q)][1][n]]
-            for key in [str(p), "mean"] + others:
+            for key in (str(p), "mean"):
                 a_k, sd_k = predicted[key][0][n], predicted[key][1][n]
                 lo = np.pi * f[j] * max(a_k - 2 * sd_k, 0.0) / DAY / factor
                 hi = np.pi * f[j] * (a_k + 2 * sd_k) / DAY * factor
                 if np.isfinite(a_k) and lo <= ratio <= hi:
                     out[i] = True
+            # Or its mirror image is there: a pick at nu_j -+ k / P of about the same strength.  Phase
+            # modulation puts its k-th sidelobes on both sides of the mode, equally strong (to first order
+            # in alpha); where the first pass subtracted both sidelobes of the strongest modes (the usual
+            # case for a short orbit with large ones), their delays and the mean have lost the orbit and
+            # predict nothing (rat012 of the oracle test: 0.0 and 0.5 of the orbit in the two strongest
+            # modes).  A partner of the mode that happens to lie at k / P has no such twin.
+            mirror = 2.0 * f[j] - f[i]
+            twin = np.flatnonzero(~use & (np.abs(f - mirror) < tolerance * (1 + harmonics[n]) / 2))
+            if (not out[i] and ratio <= MAX_SIDELOBE_RATIO and twin.size
+                    and np.any(np.abs(np.log(amp[twin] / amp[i])) <= np.log(MIRROR_AMPLITUDE_FACTOR))):
+                out[i] = True
             if out[i]:
                 break
     return out
@@ -296,10 +311,12 @@ def modulated_sinusoids(time, freqs, amplitudes, phases, t_ref, tau):
 
 #: Largest median (over the measured modes) ratio of a mode's median formal delay error in the second
 #: pass to the first's for the second pass to be kept.  Subtracting a neighbour with the orbit's phase
-#: modulation leaves less in the light curve than subtracting it at a fixed phase, so the segments'
-#: residuals, and the formal errors made from them, do not grow; a second pass whose errors grow has
-#: subtracted something that is not there (a wrong delay curve).
-MAX_SECOND_PASS_ERROR_GROWTH = 1.5
+#: modulation leaves less in the light curve than subtracting it at a fixed phase; a second pass whose
+#: errors grow several times over has subtracted something that is not there (a wrong delay curve:
+#: cal100080's grew 10-50 times).  Errors may grow a little where a sidelobe kept in the light curve
+#: changes within a segment (a second sidelobe of an orbit 4 segments long: cov00010 of
+#: benchmarks/bench_coverage.py, 1.8, with the better delays), so the limit is well above that.
+MAX_SECOND_PASS_ERROR_GROWTH = 3.0
 
 
 def formal_error_growth(first: pd.DataFrame, second: pd.DataFrame) -> float:

@@ -77,33 +77,37 @@ def test_a_mode_whose_sidelobes_were_both_subtracted_is_predicted_by_the_mean():
     quiet = orbit.assign(tau=lambda d: d["tau"] - ASINI * np.sinc(10.0 / PORB) * np.sin(2 * np.pi * d["time"] / PORB))
     table = pd.concat([quiet, orbit.assign(mode="mean")], ignore_index=True)
     table.attrs["segment_length"] = 10.0
-    modes = pd.DataFrame({"frequency": [NU, NU + 1 / PORB, NU - 1 / PORB],
-                          "amplitude": [A_MODE, ratio * A_MODE, 1.1 * ratio * A_MODE], "use": [True, False, False]})
+    # one sidelobe left among the picks (the other e.g. below the S/N limit), so no mirror image to go by
+    modes = pd.DataFrame({"frequency": [NU, NU + 1 / PORB],
+                          "amplitude": [A_MODE, ratio * A_MODE], "use": [True, False]})
     candidates = ~modes["use"].to_numpy()
-    assert orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, True, True]
+    assert orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, True]
     # the mode's own delays alone would not have kept them
     alone = table[table["mode"] == "0"].copy()
     alone.attrs["segment_length"] = 10.0
     assert not orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, alone).any()
 
 
-def test_the_strongest_modes_sidelobes_are_kept_when_another_mode_shows_the_orbit():
-    """The first pass subtracted both first sidelobes of the strongest mode and the mean lost the orbit too;
-    a weaker mode whose own sidelobes were never picked still shows it, and all modes of one star share it."""
+def test_both_sidelobes_of_a_mode_are_kept_when_no_delays_show_the_orbit_any_more():
+    """The first pass subtracted both first sidelobes of the strongest modes: their delays and the mean lost
+    the orbit (rat012 of the oracle test).  Two picks at nu -+ 1 / P of equal strength are still that mode's
+    phase modulation; a partner at nu + 1 / P without its mirror image, or a lopsided pair, is not."""
     ratio = np.pi * NU * ASINI / DAY
     orbit = _delays()
     quiet = orbit.assign(tau=lambda d: d["tau"] - ASINI * np.sinc(10.0 / PORB) * np.sin(2 * np.pi * d["time"] / PORB))
-    table = pd.concat([quiet, orbit.assign(mode="1", frequency=9.0), quiet.assign(mode="mean")], ignore_index=True)
+    table = pd.concat([quiet, quiet.assign(mode="mean")], ignore_index=True)
     table.attrs["segment_length"] = 10.0
-    modes = pd.DataFrame({"frequency": [NU, 9.0, NU + 1 / PORB, NU - 1 / PORB],
-                          "amplitude": [A_MODE, 1.0, ratio * A_MODE, ratio * A_MODE],
-                          "use": [True, True, False, False]})
-    candidates = ~modes["use"].to_numpy()
-    assert orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, False, True, True]
-    # no mode showing the orbit: nothing to keep
-    none = table.assign(tau=lambda d: np.where(d["mode"] == "1", quiet["tau"].to_numpy()[0], d["tau"]))
-    none.attrs["segment_length"] = 10.0
-    assert not orbit_sidelobes(modes, candidates, PORB, 2.0, 1.5 / 1400.0, none).any()
+    pair = pd.DataFrame({"frequency": [NU, NU + 1 / PORB, NU - 1 / PORB],
+                         "amplitude": [A_MODE, ratio * A_MODE, 1.2 * ratio * A_MODE], "use": [True, False, False]})
+    candidates = ~pair["use"].to_numpy()
+    assert orbit_sidelobes(pair, candidates, PORB, 2.0, 1.5 / 1400.0, table).tolist() == [False, True, True]
+    lopsided = pair.assign(amplitude=[A_MODE, ratio * A_MODE, 3.0 * ratio * A_MODE])
+    assert not orbit_sidelobes(lopsided, candidates, PORB, 2.0, 1.5 / 1400.0, table).any()
+    partner = pair.iloc[:2].assign(amplitude=[A_MODE, 0.5 * A_MODE])
+    assert not orbit_sidelobes(partner, ~partner["use"].to_numpy(), PORB, 2.0, 1.5 / 1400.0, table).any()
+    # a pair as strong as the mode itself is two modes, not phase modulation
+    strong = pair.assign(amplitude=[A_MODE, 0.8 * A_MODE, 0.8 * A_MODE])
+    assert not orbit_sidelobes(strong, candidates, PORB, 2.0, 1.5 / 1400.0, table).any()
 
 
 def test_a_strongly_modulated_short_binary_survives_the_second_pass():
