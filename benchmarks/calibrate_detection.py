@@ -31,8 +31,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from phasemod.config import settings
+from phasemod.provenance import git_commit
 from phasemod.detection import classify
 from phasemod.seeding import target_rng
 from phasemod.simulate import StarSpec, simulate_star
@@ -176,7 +178,11 @@ def null_fap_summary(table: pd.DataFrame, thresholds=NULL_FAPS) -> pd.DataFrame:
     rows = []
     for x in thresholds:
         s, b = flagged(singles, x), flagged(binaries, x)
-        rows.append({"null_fap": x, "singles_flagged": int(s.sum()), "n_singles": len(singles),
+        k, n = int(s.sum()), len(singles)
+        rows.append({"null_fap": x, "singles_flagged": k, "n_singles": n,
+                     "singles_pct": 100.0 * k / n if n else np.nan,
+                     # one-sided 95 % upper limit of the rate (Clopper-Pearson)
+                     "singles_pct_upper95": 100.0 * float(stats.beta.ppf(0.95, k + 1, n - k)) if n else np.nan,
                      "binaries_found": int(b.sum()), "n_binaries": len(binaries),
                      "physical_found": int(b[physical].sum()), "n_physical": int(physical.sum()),
                      "p4_a20_found": int(b[easy].sum()), "n_p4_a20": int(easy.sum())})
@@ -232,6 +238,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="docs/detection")
     parser.add_argument("--cache", help="folder keeping each star's hound delays: a rerun with other detection "
                         "settings (or noise model) then costs seconds per star, not the hound's 10-30 s")
+    parser.add_argument("--cached-only", action="store_true",
+                        help="only the stars whose hound delays are in --cache (a detection rerun without the hound)")
     args = parser.parse_args(argv)
     cache = Path(args.cache) if args.cache else None
     if cache:
@@ -243,6 +251,8 @@ def main(argv=None) -> int:
         config = yaml.safe_load(Path(args.config).read_text())
     work = [(args.seed, i, False, config, cache) for i in range(args.first_single, args.first_single + args.singles)]
     work += [(args.seed, 100000 + args.binary_stride * i, True, config, cache) for i in range(args.binaries)]
+    if args.cached_only and cache:
+        work = [w for w in work if (cache / f"cal{w[1]:05d}.parquet").exists() or (cache / f"cal{w[1]:05d}.nomodes").exists()]
     start = time.time()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -266,8 +276,8 @@ def main(argv=None) -> int:
     thr = settings(config)["detect"]["snr_threshold"]
     summ = summary(table)
     meta = {"command": "benchmarks/calibrate_detection.py " + " ".join(sys.argv[1:] if argv is None else argv), "seed": args.seed,
-            "singles": args.singles, "binaries": args.binaries, "wall_s": round(time.time() - start, 1),
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            "singles": int((~table["binary"]).sum()), "binaries": int(table["binary"].sum()), "wall_s": round(time.time() - start, 1),
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "detection_commit": git_commit()}
     by_fap = null_fap_summary(table)
     (out / "calibration_summary.md").write_text(
         f"<!-- {json.dumps(meta)} -->\n\n" + markdown_table(summ) + "\n\nAgainst the null-FAP threshold "
