@@ -690,17 +690,30 @@ def phase_modulation_sidelobes(
 
 
 def used_sidelobes(freqs, amplitudes, use, min_period: float, tolerance: float,
-                   cadence: float = KEPLER_LC_CADENCE) -> np.ndarray:
+                   cadence: float = KEPLER_LC_CADENCE, max_mass_function: float = 100.0,
+                   max_asini_ratio: float = 2.0) -> np.ndarray:
     """Which used picks are the orbit's phase-modulation sidelobes of a stronger used pick.
 
     :func:`phase_modulation_sidelobes` looks only at unused picks, those within a
     segment's resolution of a mode.  An orbit shorter than the segments puts its
     sidelobes ``+- 1/P`` further out than ``1 / segment_length`` (a 10-d orbit,
     0.1 c/d, in a year of TESS data), where the extraction takes them for resolved
-    modes.  Each used pick, strongest first, is tested as a candidate sidelobe of
-    the used picks stronger than it that are not sidelobes themselves, with the
-    same rules (a symmetric triplet or a spacing shared with another mode, a
-    plausible mass function), out to ``1 / min_period`` [c/d].
+    modes.  Since such a pick would otherwise be a mode, the evidence asked for is
+    stricter than for an unused pick: a used pick ``i`` at offset ``d`` from a
+    stronger used pick ``j`` (itself, or a Nyquist reflection, out to
+    ``1 / min_period`` [c/d]) is a sidelobe when
+
+    * another used mode ``k`` has a pick at ``+-d`` too (within ``tolerance``: one
+      orbit, one spacing for all modes), and
+    * both imply the same orbit: a1 sin i / c from the amplitude ratios
+      (``alpha = 2 pi nu a1 sin i / c ~ 2 A_side / A_mode``) within
+      ``max_asini_ratio`` of each other, and a mass function below
+      ``max_mass_function`` [Msun].
+
+    A symmetric triplet about one mode alone is not enough here (a rotationally
+    split multiplet is one), nor is a combination of two stronger picks
+    (:func:`combination_picks`).  Picks are tested strongest first, against the
+    stronger used picks not found to be sidelobes.
 
     Parameters
     ----------
@@ -711,9 +724,11 @@ def used_sidelobes(freqs, amplitudes, use, min_period: float, tolerance: float,
     min_period : float
         Shortest orbital period looked for [d].
     tolerance : float
-        Frequency match [c/d] of the triplet / shared spacing (1.5 / time span).
+        Frequency match [c/d] of the shared spacing (1.5 / time span).
     cadence : float, optional
         Sampling interval [d] (Nyquist reflections of the picks).
+    max_mass_function, max_asini_ratio : float, optional
+        The plausibility limits above.
 
     Returns
     -------
@@ -723,11 +738,33 @@ def used_sidelobes(freqs, amplitudes, use, min_period: float, tolerance: float,
     f = np.asarray(freqs, dtype=float)
     amp = np.asarray(amplitudes, dtype=float)
     use = np.asarray(use, dtype=bool)
-    out = np.zeros(f.size, bool)
-    for i in np.flatnonzero(use)[np.argsort(-amp[use])]:
-        parents = use & ~out & (amp > amp[i])
-        if not parents.any():
-            continue
-        table = pd.DataFrame({"frequency": f, "amplitude": amp, "use": parents})
-        out[i] = bool(phase_modulation_sidelobes(table, min_period, tolerance, cadence=cadence)[i])
-    return out
+    nu_s = 1.0 / cadence
+    images = [nyquist_reflections(x, nu_s, 2.0 * nu_s) for x in f]
+    window = 1.0 / min_period
+    combination = combination_picks(f, amp, tolerance, cadence)
+
+    known = {}
+
+    def lobes(j):
+        """(pick, offset [c/d], implied a1 sin i / c [s]) of every weaker pick near mode j."""
+        if j not in known:
+            known[j] = [(m, r - f[j], amp[m] / amp[j] * DAY / (np.pi * f[j]))
+                        for m in range(f.size) if m != j and amp[m] < amp[j] and not combination[m]
+                        for r in images[m] if 0 < abs(r - f[j]) < window]
+        return known[j]
+
+    flagged = np.zeros(f.size, bool)
+    for i in np.flatnonzero(use & ~combination)[np.argsort(-amp[use & ~combination])]:
+        parents = np.flatnonzero(use & ~flagged & (amp > amp[i]))
+        for j in parents:
+            for m, d, asini in lobes(j):
+                if m != i or mass_function(1.0 / abs(d), asini) > max_mass_function:
+                    continue
+                # the same spacing, and the same orbit, at another mode
+                flagged[i] = any(abs(abs(dk) - abs(d)) < tolerance and max(ak, asini) < max_asini_ratio * min(ak, asini)
+                                 for k in parents if k != j for mk, dk, ak in lobes(k) if mk not in (i, j))
+                if flagged[i]:
+                    break
+            if flagged[i]:
+                break
+    return flagged

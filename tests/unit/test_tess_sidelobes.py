@@ -88,10 +88,10 @@ def _picks(rows):
     return pd.DataFrame(rows, columns=["frequency", "amplitude"])
 
 
-def test_used_sidelobes_flags_a_triplet_and_a_shared_spacing_only():
+def test_used_sidelobes_flags_a_spacing_shared_by_one_orbit_only():
     span = 355.0
     nu_orb = 0.1  # a 10-d orbit
-    # two modes, one with both first sidelobes (3 per cent), one with one (a shared spacing)
+    # two modes, one with both first sidelobes (3 per cent), one with one: a shared spacing, one a1 sin i / c
     t = _picks([(13.0, 4.0), (17.0, 3.0), (13.0 - nu_orb, 0.12), (13.0 + nu_orb, 0.11), (17.0 + nu_orb, 0.09),
                 # a real weak mode 0.3 c/d from the first, with no partner at -0.3 nor elsewhere
                 (13.3, 0.2),
@@ -101,7 +101,15 @@ def test_used_sidelobes_flags_a_triplet_and_a_shared_spacing_only():
     flags = used_sidelobes(t["frequency"], t["amplitude"], use, min_period=2.0, tolerance=1.5 / span,
                            cadence=600.0 / DAY)
     assert flags.tolist() == [False, False, True, True, True, False, False]
+    # a triplet about one mode alone (a rotationally split multiplet) stays: no other mode shares its spacing
+    t3 = _picks([(13.0, 4.0), (17.0, 3.0), (12.8, 0.12), (13.2, 0.11)])
+    assert not used_sidelobes(t3["frequency"], t3["amplitude"], np.ones(4, bool), 2.0, 1.5 / span,
+                              600.0 / DAY).any()
+    # nor a spacing shared by picks that imply different orbits (a1 sin i / c 3.3 x apart)
+    t4 = _picks([(13.0, 4.0), (17.0, 3.0), (12.9, 0.12), (17.1, 0.03)])
+    assert not used_sidelobes(t4["frequency"], t4["amplitude"], np.ones(4, bool), 2.0, 1.5 / span,
+                              600.0 / DAY).any()
     # an orbit shorter than min_period is not looked for: 0.6 c/d triplets are modes
-    t2 = _picks([(13.0, 4.0), (12.4, 0.12), (13.6, 0.11)])
-    assert not used_sidelobes(t2["frequency"], t2["amplitude"], np.ones(3, bool), 2.0, 1.5 / span,
+    t2 = _picks([(13.0, 4.0), (17.0, 3.0), (12.4, 0.12), (13.6, 0.11), (17.6, 0.09)])
+    assert not used_sidelobes(t2["frequency"], t2["amplitude"], np.ones(5, bool), 2.0, 1.5 / span,
                               600.0 / DAY).any()
