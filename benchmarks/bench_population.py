@@ -1,6 +1,6 @@
 """Population statistics on synthetic surveys with known answers (issue 19; no light curves).
 
-    python benchmarks/bench_population.py [n_targets] [n_seeds] [truth_m2_prior]
+    python benchmarks/bench_population.py [n_targets] [n_seeds] [truth_m2_prior] [truth_m2_lo]
 
 1. One survey of ``n_targets`` (default 2000) stars, binary fraction 0.5, log-uniform P over
    10-3000 d and m2 over 0.0125-2 Msun, isotropic inclinations, a known completeness per star
@@ -42,7 +42,8 @@ import pandas as pd
 from phasemod.population import draws as pdraws
 from phasemod.population.config import PopulationConfig
 from phasemod.population.statistics import (
-    Sample, completeness_matrix, fraction_table, mass_cells, period_cells, population_tables, sample)
+    Sample, completeness_matrix, fraction_table, joint_fraction_table, mass_cells, period_cells, population_tables,
+    sample)
 from phasemod.population.geometry import asini_of_masses
 from phasemod.population.synthetic import synthetic_survey, true_fraction
 from phasemod.seeding import target_rng
@@ -57,21 +58,27 @@ def z_of(frame, survey):
     return (frame["fraction"].to_numpy() - truth) / err, truth
 
 
-def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
+def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform", m2_lo=0.0125):
+    """The fractions of one large synthetic survey against the truth, then their coverage over seeded redraws.
+
+    ``m2_lo`` [Msun] is the lowest companion mass drawn (0.08: no brown dwarfs, while the bins start at
+    0.0125); against m2 both the per-bin (``corrected``) and the jointly inferred (``joint``) rows are scored.
+    """
     t0 = time.time()
-    s = synthetic_survey(n_targets, 0.5, seed=1, pb2_fraction=0.1, m2_prior=truth_prior)
+    m2_range = (float(m2_lo), 2.0)
+    s = synthetic_survey(n_targets, 0.5, seed=1, pb2_fraction=0.1, m2_prior=truth_prior, m2_range=m2_range)
     out = population_tables(s.targets, s.candidates, s.completeness, s.limits, seed=1)
-    print(f"## {n_targets} synthetic stars (m2 {truth_prior}), {len(s.candidates)} detected; "
-          f"statistics in {time.time() - t0:.1f} s\n")
-    print("| axis | bin | n detected | mean completeness | fraction | truth | (fraction - truth) / sigma |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"## {n_targets} synthetic stars (m2 {truth_prior} over {m2_range[0]:g}-{m2_range[1]:g} Msun), "
+          f"{len(s.candidates)} detected; statistics in {time.time() - t0:.1f} s\n")
+    print("| axis | kind | bin | n detected | mean completeness | fraction | truth | (fraction - truth) / sigma |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, axis in (("fraction_period", "porb"), ("fraction_mass", "m2")):
         f = out[name][0]
-        f = f[f["kind"] == "corrected"]  # the row P > span (long-period candidates) has no truth here
+        f = f[f["kind"] != "lower_limit"]  # the row P > span (long-period candidates) has no truth here
         z, truth = z_of(f, s)
         for r, zz, tt in zip(f.to_dict("records"), z, truth):
             b = f"{r['porb_lo']:g}-{r['porb_hi']:g} d" if axis == "porb" else f"{r['m2_lo']:g}-{r['m2_hi']:g} Msun"
-            print(f"| {axis} | {b} | {r['n_detected']} | {r['completeness_mean']:.3f} | "
+            print(f"| {axis} | {r['kind']} | {b} | {r['n_detected']} | {r['completeness_mean']:.3f} | "
                   f"{r['fraction']:.4f} -{r['fraction_err_minus']:.4f} +{r['fraction_err_plus']:.4f} | {tt:.4f} | {zz:+.2f} |")
     summ = out["summary"][0].set_index("item")["value"]
     print(f"\ntotal (10-3000 d, 0.08-2 Msun): {summ['total_fraction']:.4f} -{summ['total_fraction_err_minus']:.4f} "
@@ -79,25 +86,29 @@ def main(n_targets=2000, n_seeds=200, truth_prior="log_uniform"):
 
     t0 = time.time()
     cfg = PopulationConfig.from_any({"n_sub": 4, "n_cosi": 12})
-    base = synthetic_survey(300, 0.5, seed=0, layout_seed=7, m2_prior=truth_prior)
+    base = synthetic_survey(300, 0.5, seed=0, layout_seed=7, m2_prior=truth_prior, m2_range=m2_range)
     smp0 = sample(base.targets, base.candidates, base.completeness, base.limits, cfg)
     cms = {"porb": completeness_matrix(smp0, period_cells(cfg), cfg.n_cosi),
            "m2": completeness_matrix(smp0, mass_cells(cfg), cfg.n_cosi)}
-    inside = {"porb": [], "m2": []}
-    inside2 = {"porb": [], "m2": []}
+    estimators = [("porb", "corrected", fraction_table), ("m2", "corrected", fraction_table),
+                  ("m2", "joint", joint_fraction_table)]
+    z_all = {(axis, kind): [] for axis, kind, _ in estimators}
     for seed in range(n_seeds):
-        s = synthetic_survey(300, 0.5, seed=seed, layout_seed=7, m2_prior=truth_prior)
+        s = synthetic_survey(300, 0.5, seed=seed, layout_seed=7, m2_prior=truth_prior, m2_range=m2_range)
         smp = Sample(smp0.targets, smp0.m1, smp0.functions, s.candidates, set(s.candidates["target"]), 0)
         d, _ = pdraws.draw_catalogue(smp.candidates, {}, 40, seed, prior=cfg.m2_prior, support=(0.0125, 2.0))
         med = d.groupby("target")[["porb", "m2"]].median().reset_index()
-        for axis, cm in cms.items():
-            z, _ = z_of(fraction_table(smp, cm, d, med, axis, cfg), s)
-            inside[axis] += list(np.abs(z) <= 1.0)
-            inside2[axis] += list(np.abs(z) <= 2.0)
+        for axis, kind, table in estimators:
+            extra = (seed,) if kind == "joint" else ()
+            z, _ = z_of(table(smp, cms[axis], d, med, axis, cfg, *extra), s)
+            z_all[(axis, kind)].append(z)
     print(f"\n## coverage over {n_seeds} seeded surveys of 300 stars ({time.time() - t0:.0f} s)\n")
-    for axis in inside:
-        print(f"{axis}: truth within 1 sigma {np.mean(inside[axis]):.3f}, within 2 sigma {np.mean(inside2[axis]):.3f} "
-              f"({len(inside[axis])} intervals)")
+    for (axis, kind), zs in z_all.items():
+        z = np.array(zs)
+        print(f"{axis} {kind}: truth within 1 sigma {np.mean(np.abs(z) <= 1):.3f}, within 2 sigma "
+              f"{np.mean(np.abs(z) <= 2):.3f} ({z.size} intervals); per bin within 1 sigma "
+              f"{np.round(np.mean(np.abs(z) <= 1, axis=0), 2).tolist()}, within 2 "
+              f"{np.round(np.mean(np.abs(z) <= 2, axis=0), 2).tolist()}")
 
 
 def eccentric(n_targets=2000):
@@ -199,4 +210,4 @@ if __name__ == "__main__":
     elif sys.argv[1:2] == ["score"]:
         pipeline_score(sys.argv[2])
     else:
-        main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])
+        main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4], *(float(a) for a in sys.argv[4:5]))
