@@ -28,6 +28,11 @@ Usage::
     .venv/bin/python benchmarks/bench_coverage.py table --out DIR [--labels before,after]
     .venv/bin/python benchmarks/bench_coverage.py compare --out DIR --like before \
         --worker base:/tmp/fitbase --worker new [--worker new_b1000::fit.n_burn=1000]
+    .venv/bin/python benchmarks/bench_coverage.py oracle --n 30 [--plain]
+
+``oracle`` (issue 15 item 1) runs the hound on the same draws and compares each star's mean
+delays with the true delay averaged over each segment's own time stamps, and the fit model at
+the true orbit with that average (:func:`point_average_ratios`).
 
 ``run`` simulates stars 0, 1, 2, ... (skipping those done; ``--start`` and
 ``--step`` split them between processes sharing one ``--out``) until ``--n`` or
@@ -401,12 +406,74 @@ def cmd_table(args) -> None:
     print(markdown(coverage_table(stars, fits)))
 
 
+def point_average_ratios(time, tau_true, delays: pd.DataFrame, truth: dict) -> dict:
+    """The mean delays against the true delay averaged over each segment's own time stamps.
+
+    ``meas_ratio`` (and ``meas_err``): slope of the measured mean delays on that average (offset
+    and gradient fitted out, the delays' own errors): 1 for unbiased delays.  ``model_ratio``: slope
+    of the fit model at the true orbit (its smearing windows from the table,
+    :meth:`~phasemod.fitting.likelihood.DelayData.from_table`) on the same average: 1 when the model
+    averages the orbit as the measurement does (paper eq 12).
+    """
+    mean = delays[delays["mode"].astype(str) == "mean"].sort_values("time")
+    mean = mean[np.isfinite(mean["tau"]) & np.isfinite(mean["tau_err"]) & (mean["tau_err"] > 0)]
+    first = np.searchsorted(time, mean["segment_start"].to_numpy(float))
+    stop = np.searchsorted(time, mean["segment_end"].to_numpy(float))
+    avg = np.array([tau_true[a:b].mean() for a, b in zip(first, stop)])
+    t, err = mean["time"].to_numpy(float), mean["tau_err"].to_numpy(float)
+    design = np.column_stack([avg, np.ones(t.size), t - t.mean()]) / err[:, None]
+    coef = np.linalg.lstsq(design, mean["tau"].to_numpy(float) / err, rcond=None)[0]
+    sd = float(np.sqrt(np.linalg.inv(design.T @ design)[0, 0]))
+    d = DelayData.from_table(delays)
+    model = time_delay_model(d.time, truth["porb"], truth["asini"], truth["e"], truth["varpi"], truth["tp"],
+                             segment_length=d.segment_length)
+    plain = np.column_stack([avg, np.ones(t.size), t - t.mean()])
+    model_ratio = float(np.linalg.lstsq(plain, model, rcond=None)[0][0])
+    return {"meas_ratio": float(coef[0]), "meas_err": sd, "model_ratio": model_ratio}
+
+
+def cmd_oracle(args) -> None:
+    """Measured delays against the truth, segment by segment, for the first ``--n`` stars' draws (issue 15 item 1).
+
+    ``--plain``: the same orbits and noise without wander, pairs and combinations.
+    """
+    rows = []
+    for index in range(args.start, args.n, args.step):
+        fields = draw_spec(args.seed, index)
+        spec = StarSpec(**{k: fields[k] for k in ("porb", "asini", "e", "varpi", "phi_p", "noise_mmag", "amp_max")}) \
+            if args.plain else StarSpec.realistic(**fields)
+        lc, truth = simulate_star(spec, seed=args.seed, target=target_name(index))
+        time_ = lc["time"].to_numpy()
+        try:
+            _, delays, info = star_time_delays(time_, lc["flux"].to_numpy(), _config(args.set))
+        except NoModes:
+            continue
+        r = point_average_ratios(time_, truth["tau1"], delays, {**fields, "tp": truth["tp"]})
+        rows.append(r)
+        print(f"{target_name(index)} P {fields['porb']:7.1f} a {fields['asini']:6.1f} e {fields['e']:.2f} "
+              f"segment {info['segment_length']:5.2f} measured/true {r['meas_ratio']:.4f} +- {r['meas_err']:.4f} "
+              f"model/true {r['model_ratio']:.5f}", flush=True)
+    x = np.array([r["meas_ratio"] for r in rows])
+    w = 1.0 / np.array([r["meas_err"] for r in rows]) ** 2
+    m = float(np.sum(w * x) / np.sum(w))
+    print(f"{len(rows)} stars: measured/true weighted mean {m:.5f} +- {1 / np.sqrt(w.sum()):.5f} "
+          f"(chi2_red {np.sum(w * (x - m) ** 2) / max(len(rows) - 1, 1):.2f}), median z "
+          f"{np.median((x - 1) * np.sqrt(w)):+.2f}; model/true median {np.median([r['model_ratio'] for r in rows]):.5f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
-    for name in ("run", "refit", "table", "compare", "worker"):
+    for name in ("run", "refit", "table", "compare", "worker", "oracle"):
         p = sub.add_parser(name)
-        p.add_argument("--out", required=True)
+        p.add_argument("--out", required=name != "oracle")
+        if name == "oracle":
+            p.add_argument("--n", type=int, default=30)
+            p.add_argument("--seed", type=int, default=SEED)
+            p.add_argument("--start", type=int, default=0)
+            p.add_argument("--step", type=int, default=1)
+            p.add_argument("--plain", action="store_true", help="no wander, pairs or combinations")
+            p.add_argument("--set", action="append")
         if name in ("run", "refit", "worker"):
             p.add_argument("--label", required=True)
             p.add_argument("--budget", type=float, default=2400.0, help="stop starting new stars after [s]")
@@ -427,7 +494,7 @@ def main(argv=None) -> int:
             p.add_argument("--labels")
     args = parser.parse_args(argv)
     {"run": cmd_run, "refit": cmd_refit, "table": cmd_table, "compare": cmd_compare,
-     "worker": cmd_worker}[args.cmd](args)
+     "worker": cmd_worker, "oracle": cmd_oracle}[args.cmd](args)
     return 0
 
 
