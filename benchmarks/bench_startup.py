@@ -226,6 +226,9 @@ def same_tables(works: dict) -> list:
 
 
 def markdown(rows: list, labels: list, meta: dict, differ: list, stages=STAGES) -> str:
+    """The side-by-side table (imports and jobs; a job-only run has no import columns)."""
+    if not any(r["mode"] == "imports" for r in rows):
+        rows = rows + [{**r, "mode": "imports", "cpu_s": float("nan"), "max_rss_mb": float("nan")} for r in rows]
     lines = [
         "# Job start-up (issue 18): each workflow script's imports and its job on a tiny batch",
         "",
@@ -275,6 +278,7 @@ def main(argv=None):
                         help="half binaries (default), or the survey benchmark's first N stars")
     parser.add_argument("--stages", nargs="+", choices=STAGES, default=list(STAGES),
                         help="the first stages of the chain to run (default: all six)")
+    parser.add_argument("--jobs-only", action="store_true", help="measure the jobs only, not the imports alone")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--work", default="/tmp/phasemod_bench_startup", help="scratch folder")
     parser.add_argument("--out", default=None, help="Markdown file for the table (e.g. docs/performance/startup.md)")
@@ -288,7 +292,7 @@ def main(argv=None):
     rows = []
     for repeat in range(args.repeats):
         for stage in stages:  # each stage's job needs the previous stage's tables
-            for mode in ("imports", "job"):
+            for mode in ("job",) if args.jobs_only else ("imports", "job"):
                 for label, repo in repos.items():
                     r = measure(repo, mode, stage, specs[label][stage])
                     rows.append({"repeat": repeat, "stage": stage, "mode": mode, "repo": label, **r})

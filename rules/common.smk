@@ -9,12 +9,18 @@ from phasemod.survey.targets import (
     write_batch_tables,
 )
 
-# One thread per job: Snakemake runs --cores jobs side by side, and each job's
+# The environment every job inherits (set a variable beforehand to override):
+# one thread per job: Snakemake runs --cores jobs side by side, and each job's
 # BLAS (numpy's least squares) would otherwise start a thread per core and
-# oversubscribe them (profile of issue 18: 1.8 CPU seconds per wall second in the
-# frequency stage).  Jobs inherit these; set a variable beforehand to override.
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# oversubscribe them (profile of issue 18: 1.8 CPU seconds per wall second in
+# the frequency stage).  benchmarks/bench_startup.py gives its jobs the same.
+JOB_ENVIRONMENT = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+for _var, _value in JOB_ENVIRONMENT.items():
+    os.environ.setdefault(_var, _value)
 
 
 configfile: "config/config.yaml"

@@ -17,7 +17,7 @@ from phasemod.survey import plots
 from phasemod.survey.batch import Unsuitable, log, run_stage
 from phasemod.survey.memory import MemoryGuard
 from phasemod.survey.rows import TargetRows
-from phasemod.survey.stagekit import held_rows, index_of, primary_mass, stack, written
+from phasemod.survey.stagekit import freeing, held_rows, index_of, primary_mass, stack, written
 from phasemod.survey.targets import check_target_id
 
 __all__ = ["CANDIDATE_STATUSES", "chosen_targets", "detect_batch", "figures_batch", "limits_targets",
@@ -109,7 +109,7 @@ def detect_batch(
             raise Unsuitable(row["reason"])
         return row
 
-    results, status = run_stage(status["target"], "detect", one, upstream=status)
+    results, status = run_stage(status["target"], "detect", freeing(one), upstream=status)
     index = index_of(status)
     for target, row in results.items():
         status.loc[index[target], ["status", "reason"]] = [row["status"], row["reason"]]
@@ -165,7 +165,7 @@ def figures_batch(limits: pd.DataFrame, cells: pd.DataFrame, outdir, detections:
         targets = sorted(with_limits)
     else:
         targets = [t for t in limits_targets(detections, config or {}) if t in with_limits]
-    _, status = run_stage(targets, "figures", one)
+    _, status = run_stage(targets, "figures", freeing(one))
     return status
 
 
@@ -292,7 +292,7 @@ def vetting_batch(detections: pd.DataFrame, delays: pd.DataFrame, modes: pd.Data
             notes[target] = note
             raise RuntimeError(note)
 
-    _, status = run_stage(vetting_targets(detections, config), "vetting", one)
+    _, status = run_stage(vetting_targets(detections, config), "vetting", freeing(one))
     if notes:
         detections["figure_note"] = detections["target"].map(notes).fillna("")
     return detections, status

@@ -17,7 +17,7 @@ from phasemod.io.rv import read_rv
 from phasemod.survey import plots
 from phasemod.survey.batch import log, run_stage
 from phasemod.survey.rows import TargetRows
-from phasemod.survey.stagekit import index_of, primary_mass, stack, written
+from phasemod.survey.stagekit import freeing, index_of, primary_mass, stack, written
 
 __all__ = ["fit_batch"]
 
@@ -115,7 +115,7 @@ def fit_batch(delays: pd.DataFrame, detections: pd.DataFrame, status: pd.DataFra
             row["modes_star2"] = ";".join(assignment.loc[assignment["star"] == 2, "mode"])
         return pd.DataFrame([row]).drop(columns="target")
 
-    results, fit_status = run_stage(to_fit, "fit", one)
+    results, fit_status = run_stage(to_fit, "fit", freeing(one))
     status = status.copy()
     index = index_of(status)
     for r in fit_status.itertuples(index=False):

@@ -16,7 +16,7 @@ from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.survey.batch import Unsuitable, run_stage
 from phasemod.survey.memory import MemoryGuard
 from phasemod.survey.rows import TargetRows
-from phasemod.survey.stagekit import held_rows, stack
+from phasemod.survey.stagekit import freeing, held_rows, release_freed_memory, stack
 from phasemod.timedelays.hound import NoModes, find_modes, target_time_delays
 from phasemod.timedelays.joint import is_kepler_and_tess, tess_delays_against_kepler
 
@@ -36,7 +36,11 @@ def filter_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: dict):
         )
         return lc.drop(columns="target").assign(flux=flux)
 
-    results, status = run_stage(status["target"], "filter", one, upstream=status)
+    results, status = run_stage(status["target"], "filter", freeing(one), upstream=status)
+    # this function's hold on the input goes before the output is stacked: a workflow job passes the batch's
+    # table straight from read_table, so it is freed here instead of sitting beside two copies of itself
+    del one, lc_rows, guard, lightcurves
+    release_freed_memory(force=True)
     return stack(results), status
 
 
@@ -54,7 +58,7 @@ def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: d
         except NoModes as exc:
             raise Unsuitable(str(exc)) from None
 
-    results, status = run_stage(status["target"], "frequencies", one, upstream=status)
+    results, status = run_stage(status["target"], "frequencies", freeing(one), upstream=status)
     return stack(results), status
 
 
@@ -115,5 +119,5 @@ def timedelays_batch(lightcurves: pd.DataFrame, modes: pd.DataFrame, status: pd.
         )
         return delays
 
-    results, status = run_stage(status["target"], "timedelays", one, upstream=status)
+    results, status = run_stage(status["target"], "timedelays", freeing(one), upstream=status)
     return stack(results), stack(infos), status

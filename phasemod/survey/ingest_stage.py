@@ -13,7 +13,7 @@ from phasemod.io.canonical import validate_lightcurve
 from phasemod.survey.batch import run_stage
 from phasemod.survey.memory import KEPLER_HARE_POINTS, MemoryGuard, TooLarge, points_that_fit, simulated_points
 from phasemod.survey.sources import RV_COLUMNS, load_target
-from phasemod.survey.stagekit import stack
+from phasemod.survey.stagekit import freeing, stack
 from phasemod.survey.targets import check_target_id
 
 __all__ = ["STAR_COLUMNS", "ingest_batch"]
@@ -110,7 +110,7 @@ def ingest_batch(targets: pd.DataFrame, config: dict):
         held.update(rows=held["rows"] + len(lc), largest=max(held["largest"], len(lc)))
         return lc
 
-    results, status = run_stage(rows, "ingest", one)
+    results, status = run_stage(rows, "ingest", freeing(one))
     rv_table = stack(rvs)
     for c in RV_COLUMNS:
         if c not in rv_table:

@@ -6,16 +6,24 @@ own stage needs (issue 18: start-up was a third of the job time).
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import functools
 import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from phasemod.ids import check_target_id
 from phasemod.survey.batch import log
 
-__all__ = ["held_rows", "index_of", "stack", "primary_mass", "written"]
+__all__ = ["held_rows", "index_of", "stack", "primary_mass", "written", "release_freed_memory", "freeing"]
+
+# glibc's malloc_trim, where the C library has one (None elsewhere: then nothing is released early)
+_LIBC = ctypes.CDLL(ctypes.util.find_library("c")) if ctypes.util.find_library("c") else None
+_MALLOC_TRIM = getattr(_LIBC, "malloc_trim", None)
 
 
 def held_rows(table) -> int:
@@ -81,3 +89,55 @@ def written(what: str, target: str, folder, suffix: str, write) -> str:
         log.warning("%s: %s not written (%s: %s)", target, what, type(exc).__name__, exc)
         return f"{what} not written ({type(exc).__name__}: {exc})"
     return ""
+
+
+#: Trim only once the job has grown this much [MB] since the last trim: trimming after every
+#: target cost ~0.06 CPU s per Kepler star (the freed pages are faulted in again by the next one).
+TRIM_GROWTH_MB = 150.0
+_trimmed_at = {"rss_mb": 0.0}
+
+
+def _rss_mb() -> float:
+    """This process's resident memory [MB] (Linux ``/proc``; infinite where there is none, so it always trims)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError, IndexError):
+        return float("inf")
+
+
+def release_freed_memory(force: bool = False) -> None:
+    """Give the memory freed so far back to the system: Arrow's pool and glibc's heap.
+
+    * Arrow's memory pool keeps what it has freed, e.g. the buffers of a batch's
+      light-curve table that ``read_table`` has turned into pandas columns (~170 MB
+      for 50 Kepler stars); ``release_unused`` returns them.
+    * A stage's per-target temporaries (light-curve-sized arrays, spectra,
+      design matrices) are freed after each target, but glibc keeps the freed
+      heap pages whenever a small object the stage keeps (a target's table, a
+      status row) sits above them, so a batch job grew by ~15 MB per Kepler
+      star (the frequency stage of 50 stars: 1.43 GB); ``malloc_trim`` (glibc
+      only; elsewhere nothing) returns them.
+
+    Only when the process has grown by :data:`TRIM_GROWTH_MB` since the last
+    time (or ``force``); no result changes (docs/performance/memory/).
+    """
+    if not force and _rss_mb() < _trimmed_at["rss_mb"] + TRIM_GROWTH_MB:
+        return
+    pa.default_memory_pool().release_unused()
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
+    _trimmed_at["rss_mb"] = _rss_mb()
+
+
+def freeing(func):
+    """``func(target)``, then :func:`release_freed_memory`: the per-target step a stage gives ``run_stage``."""
+
+    @functools.wraps(func)
+    def one(target):
+        try:
+            return func(target)
+        finally:
+            release_freed_memory()
+
+    return one
