@@ -226,29 +226,29 @@ def same_tables(works: dict) -> list:
 
 
 def markdown(rows: list, labels: list, meta: dict, differ: list, stages=STAGES) -> str:
-    """The side-by-side table (imports and jobs; a job-only run has no import columns)."""
-    if not any(r["mode"] == "imports" for r in rows):
-        rows = rows + [{**r, "mode": "imports", "cpu_s": float("nan"), "max_rss_mb": float("nan")} for r in rows]
+    """The side-by-side table: imports (unless a ``--jobs-only`` run) and jobs, per script."""
+    modes = [m for m in ("imports", "job") if any(r["mode"] == m for r in rows)]
+    columns = [(m, key) for m in modes for key in ("cpu_s", "max_rss_mb")]
+    title = {("imports", "cpu_s"): "import CPU s", ("imports", "max_rss_mb"): "import MB",
+             ("job", "cpu_s"): "job CPU s", ("job", "max_rss_mb"): "job MB"}
     lines = [
-        "# Job start-up (issue 18): each workflow script's imports and its job on a tiny batch",
+        "# Job start-up and memory (issue 18): each workflow script's job on one batch, side by side",
         "",
         f"Measured {meta['date']} on `{meta['machine']}` ({meta['cpus']} CPUs, shared with other developers' "
         f"jobs: load average {meta['load']}), {meta['n']} stars ({meta['binaries']} binaries) of the survey "
         f"benchmark's realistic population, least CPU seconds (user + system) and largest peak resident memory "
-        f"of {meta['repeats']} repeats, one BLAS thread.  Checkouts: "
+        f"of {meta['repeats']} repeat(s), one BLAS thread.  Checkouts: "
         + ", ".join(f"**{k}** = {v}" for k, v in meta["repos"].items()) + ".",
         "",
         "    " + meta["command"],
         "",
-        "| script | " + " | ".join(f"import CPU s: {k}" for k in labels) + " | "
-        + " | ".join(f"import MB: {k}" for k in labels) + " | " + " | ".join(f"job CPU s: {k}" for k in labels)
-        + " | " + " | ".join(f"job MB: {k}" for k in labels) + " |",
-        "|---" * (1 + 4 * len(labels)) + "|",
+        "| script | " + " | ".join(f"{title[c]}: {k}" for c in columns for k in labels) + " |",
+        "|---" * (1 + len(columns) * len(labels)) + "|",
     ]
-    totals = {(m, k): 0.0 for m in ("imports", "job") for k in labels}
+    totals = {(m, k): 0.0 for m in modes for k in labels}
     for stage in stages:
         cells = []
-        for mode, key in (("imports", "cpu_s"), ("imports", "max_rss_mb"), ("job", "cpu_s"), ("job", "max_rss_mb")):
+        for mode, key in columns:
             for label in labels:
                 r = [x for x in rows if x["stage"] == stage and x["mode"] == mode and x["repo"] == label]
                 value = min(x[key] for x in r) if key == "cpu_s" else max(x[key] for x in r)
@@ -256,10 +256,11 @@ def markdown(rows: list, labels: list, meta: dict, differ: list, stages=STAGES) 
                     totals[(mode, label)] += value
                 cells.append(f"{value:.2f}" if key == "cpu_s" else f"{value:.0f}")
         lines.append(f"| {stage} | " + " | ".join(cells) + " |")
-    lines.append(f"| **sum of the {len(stages)} jobs** | " + " | ".join(f"**{totals[('imports', k)]:.2f}**" for k in labels)
-                 + " | " + " | ".join("" for _ in labels) + " | "
-                 + " | ".join(f"**{totals[('job', k)]:.2f}**" for k in labels) + " | " + " | ".join("" for _ in labels)
-                 + " |")
+    total_cells = []
+    for mode, key in columns:
+        for label in labels:
+            total_cells.append(f"**{totals[(mode, label)]:.2f}**" if key == "cpu_s" else "")
+    lines.append(f"| **sum of the {len(stages)} jobs** | " + " | ".join(total_cells) + " |")
     lines += ["", "Outputs: " + ("every Parquet table of the batch identical between the checkouts (exact, "
                                  "ignoring the timing columns)." if not differ else "DIFFER: " + "; ".join(differ)), ""]
     return "\n".join(lines)
