@@ -434,10 +434,13 @@ properties:
         default: 1.0e-2
         description: >-
           A coherent time-delay peak is a detection only if its false-alarm probability against the star's
-          own orbit-free curves (each mode's deviation from the other modes, combined with random signs: the
-          star's red noise, beats and leakage, without the orbit) is below this; 0 switches the test off.
-          Calibrated on 400 realistic simulated single stars and 60 binaries (docs/detection.md): 4 singles
-          flagged at 1e-2, 2 at 1e-3 (2 binaries fewer); the real KIC 9651065 has 4e-3.
+          own orbit-free curves (each mode's deviation from the other modes, with every mode's response to
+          the common signal fitted at once, combined with random signs: the star's red noise, beats and
+          leakage, without the orbit) is below this; 0 switches the test off.  Calibrated on 1035
+          realistic simulated single stars and 60 binaries (docs/detection.md, 2026-12-24): singles flagged
+          7 at 1e-2, 4 at 1e-3, 3 (0.29 per cent) at 3e-4, binaries found 53, 51, 48; but a 4-s orbit at
+          S/N 5-7 is found 8+ times in 10 at 1e-2, 5 at 1e-3, 4 at 3e-4, so the default stays 1e-2.  The
+          real KIC 9651065 has 3e-10.
       null_draws:
         type: integer
         minimum: 10
