@@ -7,8 +7,6 @@ could take a whole batch job down with it when the job ran out of memory.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pandas as pd
 
@@ -32,13 +30,23 @@ def _tables(n, n_freq=10, n_lim=40):
             "timedelays": [empty], "completeness": [empty], "candidates": [empty], "injections": [empty]}
 
 
-def test_the_catalogue_of_3000_targets_is_gathered_in_seconds_not_minutes():
-    """3000 targets, 30,000 frequency and 120,000 limit rows: the old scans took ~30 s (310 s at 10,000)."""
+def test_the_catalogue_of_3000_targets_is_gathered_without_a_scan_per_target(monkeypatch):
+    """3000 targets, 30,000 frequency and 120,000 limit rows: the old code compared every table's target
+    column with each target in turn (~30 s here, 310 s at 10,000).  Counted, not timed: a comparison of
+    a whole column with one target id is such a scan."""
     tables = _tables(3000)
-    start = time.perf_counter()
+    scans = []
+    compare = pd.Series.__eq__
+
+    def counting(self, other):
+        if isinstance(other, str) and len(self) >= 3000:
+            scans.append(other)
+        return compare(self, other)
+
+    monkeypatch.setattr(pd.Series, "__eq__", counting)
     targets = catalogue.gather(tables)["targets"][0]
-    seconds = time.perf_counter() - start
-    assert seconds < 10, f"{seconds:.1f} s for 3000 targets: a scan per target?"
+    monkeypatch.undo()
+    assert len(scans) < 50, f"{len(scans)} whole-column comparisons with one target id: a scan per target?"
     # and every target got its own rows, not a neighbour's
     assert list(targets["target"]) == list(tables["status"][0]["target"])
     assert (targets["n_modes"] == 5).all()  # 6 used, one left out
