@@ -150,6 +150,9 @@ TIMEDELAY_COLUMNS = {
     "segment_end": ("d", "segment end, BJD - 2400000"),
     "tau": ("s", "time delay (> 0: light arrives late)"),
     "tau_err": ("s", "1-sigma error"),
+    "n_points": ("", "light-curve points in the segment"),
+    "time_rms": ("d", "rms of the segment's point times about their mean: the orbit fit averages its model "
+                      "over a window sqrt(12) x this long (a segment with gaps smears less than its length)"),
     "instrument": ("", "kepler or tess: the mission of the segment (Kepler + TESS stars only, else empty)"),
 }
 

@@ -39,6 +39,8 @@ from phasemod.timedelays.noise import (
     mode_noise,
     null_delays,
     pairwise_white_scales,
+    rank_one_responses,
+    tied_sign_groups,
 )
 from phasemod.timedelays.periodicity import dominant_period, incoherent_spectrum, shared_by_modes
 from phasemod.timedelays.segments import (
@@ -79,4 +81,6 @@ __all__ = [
     "deviations_of",
     "pairwise_white_scales",
     "mode_deviations",
+    "rank_one_responses",
+    "tied_sign_groups",
 ]
