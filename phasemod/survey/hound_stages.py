@@ -54,7 +54,9 @@ def frequencies_batch(lightcurves: pd.DataFrame, status: pd.DataFrame, config: d
         if is_kepler_and_tess(lc):  # Kepler + TESS: the modes come from Kepler (phasemod.timedelays.joint)
             lc = lc[lc["sector"] < 0]
         try:
-            return find_modes(lc["time"], lc["flux"], config["frequencies"], config["timedelays"]["segment_length"])
+            td = config["timedelays"]
+            return find_modes(lc["time"], lc["flux"], config["frequencies"], td["segment_length"],
+                              td["min_orbital_period"])
         except NoModes as exc:
             raise Unsuitable(str(exc)) from None
 

@@ -29,7 +29,8 @@ class NoModes(ValueError):
     """No pulsation mode passes the S/N limit in the search band: the star has no time delays."""
 
 
-def find_modes(time, flux, frequencies: dict, segment_length: float) -> pd.DataFrame:
+def find_modes(time, flux, frequencies: dict, segment_length: float, min_orbital_period: float | None = None
+               ) -> pd.DataFrame:
     """Pulsation modes of a high-passed light curve (the survey's frequency stage).
 
     Parameters
@@ -41,6 +42,9 @@ def find_modes(time, flux, frequencies: dict, segment_length: float) -> pd.DataF
         ``min_snr``, ``noise_width`` [c/d]).
     segment_length : float
         The configured segment length [d] (which close pairs count as resolved).
+    min_orbital_period : float, optional
+        ``timedelays.min_orbital_period`` [d]: picks that are the phase-modulation sidelobes of
+        orbits this short or longer are never used as modes (default: the schema's).
 
     Returns
     -------
@@ -62,6 +66,7 @@ def find_modes(time, flux, frequencies: dict, segment_length: float) -> pd.DataF
         min_snr=frequencies["min_snr"],
         noise_width=frequencies["noise_width"],
         segment_length=segment_length,
+        **({} if min_orbital_period is None else {"sidelobe_period": float(min_orbital_period)}),
     )
     if len(modes) == 0:
         raise NoModes(f"no mode above S/N {frequencies['min_snr']} in {frequencies['fmin']}-{frequencies['fmax']} c/d")
@@ -481,7 +486,7 @@ def filtered_star_delays(time, flux, config=None):
     """
     cfg = settings(config)
     td = cfg["timedelays"]
-    modes = find_modes(time, flux, cfg["frequencies"], td["segment_length"])
+    modes = find_modes(time, flux, cfg["frequencies"], td["segment_length"], td["min_orbital_period"])
     delays, info = target_time_delays(time, flux, modes, td)
     return modes, delays, info
 

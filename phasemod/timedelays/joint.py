@@ -138,7 +138,7 @@ def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 
     hp = highpass_lightcurve(time, flux, f["cutoff"], f["width"], f["n_protect"])
     td = cfg["timedelays"]
     tk, fk = time[kepler], hp[kepler]
-    modes = find_modes(tk, fk, cfg["frequencies"], td["segment_length"])
+    modes = find_modes(tk, fk, cfg["frequencies"], td["segment_length"], td["min_orbital_period"])
     kdelays, info = target_time_delays(tk, fk, modes, td)
     return tess_delays_against_kepler(time, hp, sector, modes, kdelays, info, td, max_cycle_error, min_margin,
                                       tess_segment_length)

@@ -17,6 +17,7 @@ from phasemod.orbit import time_delay_series
 from phasemod.photometry.frequencies import used_sidelobes
 from phasemod.simulate.lightcurve import simulate_star
 from phasemod.simulate.tess import simulate_tess_star
+from phasemod.timedelays.hound import star_time_delays
 
 
 @pytest.fixture(scope="module")
@@ -113,3 +114,27 @@ def test_used_sidelobes_flags_a_spacing_shared_by_one_orbit_only():
     t2 = _picks([(13.0, 4.0), (17.0, 3.0), (12.4, 0.12), (13.6, 0.11), (17.6, 0.09)])
     assert not used_sidelobes(t2["frequency"], t2["amplitude"], np.ones(5, bool), 2.0, 1.5 / span,
                               600.0 / DAY).any()
+
+
+def test_the_shortest_orbit_searched_reaches_the_frequency_extraction():
+    """``timedelays.min_orbital_period`` decides how far from a mode the extraction recognises sidelobes.
+
+    A 1.5-d orbit puts them 0.67 c/d out, beyond the default's 1 / 2 d: with the default they are used as
+    modes (orbits that short are not looked for), with ``min_orbital_period: 1`` they are not.  Before, the
+    survey's setting never reached the extraction, and both runs used them."""
+    spec = {"porb": 1.5, "asini": 30.0, "e": 0.0, "varpi": 0.0, "phi_p": 0.3, "n_modes": 5, "noise_mmag": 0.5,
+            "quarters": "1-8"}
+    lc, truth = simulate_star(spec, seed=4, target="short")
+    nu = truth["modes"]["nu"].to_numpy()
+    strongest = nu[np.argmax(truth["modes"]["amp"].to_numpy())]
+    lobes = strongest + np.array([-1.0, 1.0]) / 1.5
+
+    def used_lobes(timedelays):
+        # S/N 4: the weaker modes' sidelobes are picked too (a spacing no other mode shows is not an orbit's)
+        m, _, _ = star_time_delays(lc["time"].to_numpy(), lc["flux"].to_numpy(),
+                                   {"frequencies": {"min_snr": 4.0}, "timedelays": timedelays})
+        used = m.loc[m["use"], "frequency"].to_numpy()
+        return int((np.min(np.abs(used[:, None] - lobes[None, :]), axis=0) < 0.01).sum())
+
+    assert used_lobes({}) == 2  # the default (2 d) does not look 0.67 c/d out
+    assert used_lobes({"min_orbital_period": 1.0}) == 0
