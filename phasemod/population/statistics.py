@@ -227,15 +227,17 @@ def bin_prior_mass(edges, log: bool) -> np.ndarray:
 
 
 def joint_fraction_table(smp: Sample, cmat: np.ndarray, draws: pd.DataFrame, medians: pd.DataFrame, axis: str,
-                         cfg: PopulationConfig, seed: int = 0) -> pd.DataFrame:
+                         cfg: PopulationConfig, seed: int = 0, per_bin: pd.DataFrame | None = None) -> pd.DataFrame:
     """The binary fractions of every bin of one axis inferred together (:mod:`phasemod.population.joint`).
 
     Same inputs and columns as :func:`fraction_table`, ``kind`` = ``joint``.  Against m2 the
     candidates' inclinations are then deconvolved by the population (the per-bin rows keep the
     isotropic-prior weights of each candidate); the prior mass of each bin is that of the draws:
-    ``m2_prior`` over the m2 bins' range, log-uniform periods over the period bins'.
+    ``m2_prior`` over the m2 bins' range, log-uniform periods over the period bins'.  ``per_bin``:
+    :func:`fraction_table` of the same inputs where the caller has it (its counts are reused).
     """
-    per_bin = fraction_table(smp, cmat, draws, medians, axis, cfg)
+    if per_bin is None:
+        per_bin = fraction_table(smp, cmat, draws, medians, axis, cfg)
     p_edges, m_edges = np.asarray(cfg.porb_bins, float), np.asarray(cfg.m2_bins, float)
     if axis == "porb":
         edges, other, other_edges, log = p_edges, "m2", np.asarray(cfg.m2_range, float), True
@@ -561,6 +563,7 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
     c_mass = completeness_matrix(smp, mass_cells(cfg), cfg.n_cosi)
     total = total_fraction(smp, cfg, counted_draws, medians)
     f_period = fraction_table(smp, c_period, counted_draws, medians, "porb", cfg)
+    f_mass = fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg)
     summary = summary_table(targets, smp, systems, total, sources)
     if cfg.long_period:
         span = float(summary.set_index("item")["value"].get("median_span_days", np.nan))
@@ -569,8 +572,8 @@ def population_tables(targets: pd.DataFrame, candidates: pd.DataFrame, completen
         f_period = f_period.astype({"kind": str})
     out = {
         "fraction_period": (f_period, FRACTION_COLUMNS),
-        "fraction_mass": (pd.concat([fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg),
-                                     joint_fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg, seed)],
+        "fraction_mass": (pd.concat([f_mass, joint_fraction_table(smp, c_mass, counted_draws, medians, "m2", cfg,
+                                                                  seed, per_bin=f_mass)],
                                     ignore_index=True), FRACTION_COLUMNS),
         "survey_completeness": (survey_completeness(smp, cfg), SURVEY_COMPLETENESS_COLUMNS),
         "systems": (systems, SYSTEM_COLUMNS),

@@ -22,7 +22,8 @@ from phasemod.survey.batch import log
 __all__ = ["held_rows", "index_of", "stack", "primary_mass", "written", "release_freed_memory", "freeing"]
 
 # glibc's malloc_trim, where the C library has one (None elsewhere: then nothing is released early)
-_LIBC = ctypes.CDLL(ctypes.util.find_library("c")) if ctypes.util.find_library("c") else None
+_LIBC_NAME = ctypes.util.find_library("c")  # looked up once: it may run ldconfig, in every job's start-up
+_LIBC = ctypes.CDLL(_LIBC_NAME) if _LIBC_NAME else None
 _MALLOC_TRIM = getattr(_LIBC, "malloc_trim", None)
 
 
