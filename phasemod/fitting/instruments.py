@@ -47,10 +47,9 @@ from phasemod.detection import DetectConfig, classify
 from phasemod.detection.limits import detection_limits, period_grid
 from phasemod.fitting.likelihood import DelayData, orbit_model_kernel
 from phasemod.fitting.problem import ESC, JIT, PSI, A, OrbitProblem, P, X, Y, orbit_from_sampled
-from phasemod.timedelays.segments import weighted_mean_delay
 
 __all__ = ["instrument_groups", "InstrumentProblem", "with_instrument_zero_points", "instrument_offsets",
-           "mode_zero_points", "REFERENCE_ORDER", "GAIN_PERIODS", "tess_gain", "linear_solution", "offset_factor"]
+           "REFERENCE_ORDER", "GAIN_PERIODS", "tess_gain", "linear_solution", "offset_factor"]
 
 #: Instruments in the order their zero points are referred to: the first present is the reference
 #: (its offset is ``tau0``), each later one gets an offset of its own.
@@ -335,93 +334,6 @@ def instrument_offsets(result, delays: pd.DataFrame, width: float | None = None,
         m, var = mean[:, k0 + j], cov[:, k0 + j, k0 + j]
         rows.append({"instrument": name, "offset": float(m.mean()), "offset_err": float(np.sqrt(m.var() + var.mean()))})
     return pd.DataFrame(rows, columns=["instrument", "offset", "offset_err"])
-
-
-def mode_zero_points(delays: pd.DataFrame, modes: pd.DataFrame, min_ratio: float = 1.0, instrument: str = "tess",
-                     n_iter: int = 100):
-    """A zero point per mode for the TESS delays where the frequency's error across the gap calls for one.
-
-    The joint delays (:func:`phasemod.timedelays.joint.joint_time_delays`) measure each mode's TESS
-    phases at the Kepler frequency.  That frequency's error ``sigma_nu``, carried over the gap, shifts
-    the mode's TESS delays by an unknown ``sigma_nu x gap / nu`` [d] of its own (the cycle-count
-    check's ``cycle_error``, in cycles, over ``nu``), on top of any passband phase offset of the mode;
-    the instrument's zero point in the fit takes only their weighted mean.  A mode gets a zero point of
-    its own where that shift is not small against what its TESS delays measure:
-    ``sigma_zp = cycle_error x 86400 / nu`` [s] at least ``min_ratio`` times the error of the mode's
-    TESS level against the other modes (where it is smaller, the cycle count's "<< 1 cycle" holds at
-    the data's precision, and an offset fitted would only add noise).
-
-    The per-mode offsets are fitted to the TESS rows, ``tau[mode, segment] = c[segment] + delta[mode]``
-    (the orbit is common to the modes, in ``c``), with ``delta = 0`` for the modes without one, or,
-    where every mode has one, a weighted mean of zero (the common level stays the instrument's zero
-    point).  The TESS delays of those modes are shifted by ``-delta`` and the TESS ``mean`` rows
-    recomputed (their errors unchanged).
-
-    Parameters
-    ----------
-    delays : pandas.DataFrame
-        Joint delays (``mode``, ``instrument``, ``segment_start``, ``tau``, ``tau_err`` [s]).
-    modes : pandas.DataFrame
-        Their modes table (``frequency`` [c/d], ``use``, ``cycle_error`` [cycles], ``tess_kept``); the
-        delays' mode labels index the used modes.
-    min_ratio : float, optional
-        ``sigma_zp`` over the level's error from which a mode gets its own zero point.
-    instrument : str, optional
-        The rows given per-mode zero points.
-    n_iter : int, optional
-        Alternating least-squares sweeps (the two-way fit converges in a few).
-
-    Returns
-    -------
-    delays : pandas.DataFrame
-        A copy, the shifted modes' ``instrument`` rows and that instrument's ``mean`` rows changed.
-    table : pandas.DataFrame
-        One row per mode with TESS delays: ``mode``, ``frequency``, ``sigma_zp``, ``level_err``,
-        ``offset``, ``offset_err`` [s] and ``free`` (given its own zero point).
-    """
-    out = delays.copy()
-    used = modes[modes["use"].astype(bool)].reset_index(drop=True)
-    sel = (out["instrument"] == instrument) & (out["mode"].astype(str) != "mean")
-    rows = out[sel]
-    labels = sorted(pd.unique(rows["mode"].astype(str)), key=int)
-    seg = np.sort(pd.unique(rows["segment_start"]))
-    tau = np.full((len(labels), seg.size), np.nan)
-    w = np.zeros_like(tau)
-    j_of = np.searchsorted(np.array(labels, dtype=int), rows["mode"].astype(int).to_numpy())
-    k_of = np.searchsorted(seg, rows["segment_start"].to_numpy())
-    tau[j_of, k_of] = rows["tau"].to_numpy(float)
-    w[j_of, k_of] = 1.0 / rows["tau_err"].to_numpy(float) ** 2
-    tau = np.where(w > 0, tau, 0.0)
-    nu = used.loc[np.array(labels, dtype=int), "frequency"].to_numpy(float)
-    sigma_zp = used.loc[np.array(labels, dtype=int), "cycle_error"].to_numpy(float) * DAY / nu
-    big_w = w.sum(axis=1)
-    # the error of a mode's TESS level against the others' (theirs combined in quadrature)
-    level_err = np.sqrt(1.0 / big_w + 1.0 / np.maximum(big_w.sum() - big_w, 1e-300))
-    free = sigma_zp >= min_ratio * level_err
-    delta = np.zeros(len(labels))
-    if free.any() and len(labels) >= 2:
-        for _ in range(int(n_iter)):
-            c = np.sum(w * (tau - delta[:, None]), axis=0) / np.maximum(w.sum(axis=0), 1e-300)
-            new = np.where(free, np.sum(w * (tau - c[None, :]), axis=1) / big_w, 0.0)
-            if free.all():
-                new -= np.sum(big_w * new) / big_w.sum()
-            done = np.max(np.abs(new - delta)) < 1e-9
-            delta = new
-            if done:
-                break
-    else:
-        free[:] = False
-    shift = dict(zip(labels, delta))
-    out.loc[sel, "tau"] = rows["tau"].to_numpy(float) - rows["mode"].astype(str).map(shift).to_numpy(float)
-    # the instrument's mean rows again, from the shifted modes (same weights: same errors)
-    shifted = out[sel]
-    for start, group in shifted.groupby("segment_start"):
-        m, _ = weighted_mean_delay(group["tau"].to_numpy(float), group["tau_err"].to_numpy(float))
-        at = (out["instrument"] == instrument) & (out["mode"].astype(str) == "mean") & (out["segment_start"] == start)
-        out.loc[at, "tau"] = m
-    table = pd.DataFrame({"mode": labels, "frequency": nu, "sigma_zp": sigma_zp, "level_err": level_err,
-                          "offset": delta, "offset_err": np.where(free, level_err, 0.0), "free": free})
-    return out, table
 
 
 #: Periods [d] of :func:`tess_gain` by default: 10 to 10,000 d (issue 17's reach), 40 log-spaced.

@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 
 from phasemod.config import settings
-from phasemod.constants import DAY
+from phasemod.constants import DAY, KEPLER_LC_CADENCE
+from phasemod.photometry.cadence import fastest_cadence
 from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.photometry.frequencies import extract_frequencies, phase_modulation_sidelobes
 from phasemod.timedelays import adaptive_time_delays, apply_noise_model, fitted_partners, remove_beat_signals
@@ -73,7 +74,7 @@ def find_modes(time, flux, frequencies: dict, segment_length: float, min_orbital
     return modes.assign(mode=np.arange(len(modes)).astype(str), t_ref=modes.attrs["t_ref"])
 
 
-def partners_and_sidelobes(modes: pd.DataFrame, timedelays: dict, span: float):
+def partners_and_sidelobes(modes: pd.DataFrame, timedelays: dict, span: float, cadence: float = KEPLER_LC_CADENCE):
     """Which unused picks are strong unresolved partners, and which the orbit's own sidelobes.
 
     Parameters
@@ -85,6 +86,9 @@ def partners_and_sidelobes(modes: pd.DataFrame, timedelays: dict, span: float):
         ``min_orbital_period`` [d]).
     span : float
         Time span of the light curve [d] (sidelobe spacings agree to 1.5 / span).
+    cadence : float, optional
+        Sampling interval [d] of the data the picks come from (its Nyquist reflections:
+        :func:`phasemod.photometry.cadence.fastest_cadence` of their time stamps).
 
     Returns
     -------
@@ -98,12 +102,12 @@ def partners_and_sidelobes(modes: pd.DataFrame, timedelays: dict, span: float):
     used = modes[use]
     seg = float(timedelays["segment_length"])
     near = ~use & fitted_partners(modes, used["frequency"], used["amplitude"], seg,
-                                  float(timedelays["partner_min_ratio"]))
+                                  float(timedelays["partner_min_ratio"]), cadence)
     # Sidelobes are looked for out to 1 / min_orbital_period from each mode, not only within one
     # segment's resolution: an orbit shorter than the segments has its sidelobes further out, and
     # subtracting them would delete it from the delays of the short segments the orbit then gets.
     window = min(seg, float(timedelays["min_orbital_period"]))
-    sidelobe = phase_modulation_sidelobes(modes.assign(use=use | near), window, tolerance=1.5 / span)
+    sidelobe = phase_modulation_sidelobes(modes.assign(use=use | near), window, tolerance=1.5 / span, cadence=cadence)
     return near, sidelobe
 
 
@@ -399,7 +403,7 @@ def target_time_delays(time, flux, modes: pd.DataFrame, timedelays: dict):
     # are the orbit's signal.  The other unused picks go to adaptive_time_delays, which fits the
     # strong unresolved partners per segment and subtracts the rest.
     ratio = float(opts["partner_min_ratio"])
-    _, sidelobe = partners_and_sidelobes(modes, opts, span)
+    _, sidelobe = partners_and_sidelobes(modes, opts, span, fastest_cadence(time))
     unused = ~modes["use"].to_numpy().astype(bool)
 
     def beat_free(delays, sidelobes):

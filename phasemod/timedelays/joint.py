@@ -8,7 +8,9 @@ fringes of the window (spacing 1 / 10 yr); instead (issue 17, item 4):
    delays exactly as the survey measures a Kepler star
    (:func:`phasemod.timedelays.hound.find_modes`, :func:`~phasemod.timedelays.hound.target_time_delays`);
 2. the TESS part is cut into segments and each used mode's phase is measured
-   at the Kepler frequency against the Kepler phase (same ``t_ref``);
+   at the Kepler frequency against the Kepler phase (same ``t_ref``), the other
+   picks fitted in every segment (strong unresolved partners) or subtracted
+   visit by visit (:func:`tess_light`), as Kepler's delays have them;
 3. the cycle count across the gap: each mode's TESS delays are known only
    modulo its period 1/nu (the phase wraps).  A mode's statistical
    extrapolation error is ``frequency_err x gap`` cycles, which must be well
@@ -18,7 +20,10 @@ fringes of the window (spacing 1 / 10 yr); instead (issue 17, item 4):
    whole periods that bring every mode's TESS delays to one common delay (a
    vernier: each mode wraps at its own 1/nu), and the choice must be clear
    (the next best costs ``min_margin`` times more chi-square);
-4. the result is one delay table (``instrument`` = ``kepler`` or ``tess``) for
+4. each mode's TESS delays get a zero point of their own where its frequency's
+   error over the gap (or a passband offset) shifts them
+   (:func:`phasemod.timedelays.zero_points.mode_zero_points`);
+5. the result is one delay table (``instrument`` = ``kepler`` or ``tess``) for
    the orbit fit, which carries a zero point per instrument (different
    passbands shift a mode's phase; :mod:`phasemod.fitting.instruments`) and a
    common gradient term.
@@ -33,11 +38,18 @@ import pandas as pd
 
 from phasemod.config import settings
 from phasemod.constants import DAY
+from phasemod.photometry.cadence import fastest_cadence, piece_bounds
 from phasemod.photometry.filtering import highpass_lightcurve
-from phasemod.timedelays.hound import find_modes, target_time_delays
+from phasemod.timedelays.adaptive import fitted_partners
+from phasemod.timedelays.hound import find_modes, partners_and_sidelobes, target_time_delays
 from phasemod.timedelays.segments import measure_time_delays, weighted_mean_delay
+from phasemod.timedelays.zero_points import mode_zero_points
 
-__all__ = ["joint_time_delays", "tess_delays_against_kepler", "is_kepler_and_tess", "cycle_shifts"]
+__all__ = ["joint_time_delays", "tess_delays_against_kepler", "is_kepler_and_tess", "cycle_shifts", "tess_light",
+           "VISIT_GAP"]
+
+#: Gap [d] that separates two TESS visits (runs of consecutive sectors: 1-d downlinks between them).
+VISIT_GAP = 5.0
 
 
 def is_kepler_and_tess(lc) -> bool:
@@ -92,8 +104,67 @@ def cycle_shifts(tau, tau_err, freqs, max_shift: int = 6):
     return best[2], best[3], best[0], float(margin)
 
 
+def tess_light(time, flux, modes, fitted, subtract, visit_gap: float = VISIT_GAP):
+    """TESS flux minus the picks that are neither measured nor fitted in its segments, visit by visit.
+
+    Kepler's delays are measured on the light curve less its unused picks (weaker modes,
+    combinations) at their global amplitudes and phases; across the 5-10-yr gap those
+    phases are not known (the orbit's delay and each frequency's error move them), so
+    in TESS each visit (a run of consecutive sectors, split at gaps over ``visit_gap``)
+    fits them again at their Kepler frequencies, together with every other pick it
+    resolves (so that none leaks into another), and subtracts the ones in ``subtract``.
+    Left in the light curve, they made the TESS segments' residuals, and so their delay
+    errors, several times too large (issue 17: a 1.4-mmag mode 0.09 c/d from a used one
+    left a 1.0-mmag residual for 0.3-mmag noise).
+
+    Parameters
+    ----------
+    time, flux : numpy.ndarray
+        The TESS points [d], high-passed flux [mmag].
+    modes : pandas.DataFrame
+        The frequency table (``frequency`` [c/d], ``amplitude`` [mmag]).
+    fitted, subtract : numpy.ndarray of bool
+        Per row of ``modes``: picks fitted in each visit (measured modes, partners fitted in
+        the segments, ...), and those of them and others subtracted.
+    visit_gap : float, optional
+        [d].
+
+    Returns
+    -------
+    numpy.ndarray
+        The flux with the ``subtract`` picks taken out [mmag].
+    """
+    f = modes["frequency"].to_numpy(float)
+    amp = modes["amplitude"].to_numpy(float)
+    light = np.array(flux, dtype=float)
+    candidates = np.flatnonzero(fitted | subtract)
+    if not subtract.any():
+        return light
+    for piece in piece_bounds(time, visit_gap):
+        t, y = time[piece], light[piece]
+        span = t[-1] - t[0] if t.size > 1 else 0.0
+        if span <= 0:
+            continue
+        # strongest first, each at least 1 / span from those taken: a visit fits what it resolves
+        taken = []
+        for k in candidates[np.argsort(-amp[candidates], kind="stable")]:
+            if all(abs(f[k] - f[j]) >= 1.0 / span for j in taken):
+                taken.append(k)
+        taken = np.array(taken, dtype=int)
+        sub = subtract[taken]
+        if not sub.any() or t.size <= 2 * taken.size + 1:
+            continue
+        arg = 2.0 * np.pi * np.multiply.outer(t - t[0], f[taken])
+        design = np.hstack([np.cos(arg), np.sin(arg), np.ones((t.size, 1))])
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        m = taken.size
+        light[piece] = y - np.cos(arg[:, sub]) @ coef[:m][sub] - np.sin(arg[:, sub]) @ coef[m:2 * m][sub]
+    return light
+
+
 def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 0.1, min_margin: float = 10.0,
-                      tess_segment_length: float | None = None):
+                      tess_segment_length: float | None = None, other_picks: bool = True,
+                      per_mode_zero_points: bool = True):
     """Time delays of a Kepler + TESS light curve, on Kepler's frequencies and phases.
 
     Parameters
@@ -110,6 +181,8 @@ def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 
         Smallest chi-square ratio of the next-best cycle count over the best.
     tess_segment_length : float, optional
         Segment length of the TESS delays [d]; by default the Kepler delays' (chosen as the survey does).
+    other_picks, per_mode_zero_points : bool, optional
+        See :func:`tess_delays_against_kepler` (both on by default).
 
     Returns
     -------
@@ -118,10 +191,15 @@ def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 
         (``mode`` index or ``"mean"``), with an ``instrument`` column (``kepler``, ``tess``).
     modes : pandas.DataFrame
         Kepler's frequency table, with per used mode ``gap`` [d], ``cycle_error`` [cycles],
-        ``cycle_shift`` [periods added to its TESS delays] and ``tess_kept``.
+        ``cycle_shift`` [periods added to its TESS delays] and ``tess_kept``; with the per-mode
+        zero points ``tess_offset``, ``tess_offset_err`` [s] (subtracted from its TESS delays)
+        and ``tess_offset_free``.
     info : dict
         The Kepler delays' info (segment length, ...) and ``cycle_chi2``, ``cycle_margin``,
-        ``cycle_count_unambiguous``, ``tess_segment_length``.
+        ``cycle_count_unambiguous``, ``tess_segment_length``, ``n_modes_tess``,
+        ``tess_partners_fitted`` (frequencies [c/d] fitted beside the modes in every TESS segment)
+        and ``mode_zero_points`` (records of :func:`~phasemod.timedelays.zero_points.mode_zero_points`'
+        table, None without them).
 
     Raises
     ------
@@ -141,18 +219,25 @@ def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 
     modes = find_modes(tk, fk, cfg["frequencies"], td["segment_length"], td["min_orbital_period"])
     kdelays, info = target_time_delays(tk, fk, modes, td)
     return tess_delays_against_kepler(time, hp, sector, modes, kdelays, info, td, max_cycle_error, min_margin,
-                                      tess_segment_length)
+                                      tess_segment_length, other_picks, per_mode_zero_points)
 
 
 def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, timedelays: dict,
                                max_cycle_error: float = 0.1, min_margin: float = 10.0,
-                               tess_segment_length: float | None = None):
+                               tess_segment_length: float | None = None, other_picks: bool = True,
+                               per_mode_zero_points: bool = True):
     """Steps 2-4 of :func:`joint_time_delays`, from Kepler's modes and delays already measured.
 
     ``flux`` is high-passed; ``modes``, ``kepler_delays`` and ``info`` are what
     :func:`~phasemod.timedelays.hound.find_modes` and
     :func:`~phasemod.timedelays.hound.target_time_delays` gave for the Kepler points.
-    Returns as :func:`joint_time_delays`.
+    ``other_picks``: the picks not measured in TESS are fitted in its segments (strong
+    unresolved partners, :func:`~phasemod.timedelays.adaptive.fitted_partners`, and used modes
+    not kept for TESS) or subtracted visit by visit (:func:`tess_light`); the orbit's sidelobes
+    stay.  ``per_mode_zero_points``: the modes' TESS delays get zero points of their own where
+    they need them (:func:`phasemod.timedelays.zero_points.mode_zero_points`; the table is
+    ``info["mode_zero_points"]``, the modes table's ``tess_offset``, ``tess_offset_err`` [s] and
+    ``tess_offset_free``).  Returns as :func:`joint_time_delays`.
     """
     time, hp, sector = np.asarray(time, dtype=float), np.asarray(flux, dtype=float), np.asarray(sector, dtype=float)
     kepler = sector < 0
@@ -172,8 +257,11 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
                          f"(smallest frequency_err x gap: {cycle_error.min():.3g} cycles >= {max_cycle_error})")
     seg = float(tess_segment_length or info["segment_length"])
     freqs = used.loc[kept, "frequency"].to_numpy()
+    extra = np.array([])
+    if other_picks:
+        extra, ft = _other_picks(modes, used, kept, measured.to_numpy(), tt, ft, time[kepler], td, seg)
     tdel = measure_time_delays(tt, ft, freqs, segment_length=seg, min_coverage=td["min_coverage"], t_ref=t_ref,
-                               reference_phases=used.loc[kept, "phase"].to_numpy())
+                               reference_phases=used.loc[kept, "phase"].to_numpy(), extra_freqs=extra)
     per_mode = tdel[tdel["mode"] != "mean"].copy()
     # within TESS each mode's delays move by far less than half its period: unwrap them about their median
     period = DAY / freqs
@@ -210,6 +298,51 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
         out[column] = pd.Series(dtype=float if column != "tess_kept" else bool)
         out.loc[used["index"].to_numpy(), column] = values
     out.loc[used["index"].to_numpy()[kept], "cycle_shift"] = shifts
+    zero_points = None
+    if per_mode_zero_points:
+        delays, zero_points = mode_zero_points(delays, out)
+        rows = used["index"].to_numpy()[zero_points["mode"].astype(int).to_numpy()]
+        for column, values in (("tess_offset", zero_points["offset"]), ("tess_offset_err", zero_points["offset_err"]),
+                               ("tess_offset_free", zero_points["free"])):
+            out[column] = pd.Series(dtype=float if column != "tess_offset_free" else object)
+            out.loc[rows, column] = values.to_numpy()
     info = {**info, "tess_segment_length": seg, "cycle_chi2": chi2, "cycle_margin": margin,
-            "cycle_count_unambiguous": bool(margin >= min_margin), "n_modes_tess": int(kept.sum())}
+            "cycle_count_unambiguous": bool(margin >= min_margin), "n_modes_tess": int(kept.sum()),
+            "tess_partners_fitted": [float(x) for x in extra],
+            "mode_zero_points": None if zero_points is None else zero_points.to_dict("records")}
     return delays, out, info
+
+
+def _other_picks(modes, used, kept, measured, tt, ft, tk, td, seg):
+    """(frequencies fitted in every TESS segment beside the modes, TESS flux less the picks subtracted).
+
+    In every segment: used modes measured in Kepler but not kept for TESS (their frequencies are too
+    loose to count cycles, still resolved modes) and the strong unresolved partners of the measured
+    modes (as the Kepler delays fit them, with TESS's cadence).  Subtracted visit by visit
+    (:func:`tess_light`): the other unused picks and the used modes the segments leave out.  The
+    orbit's sidelobes (:func:`~phasemod.timedelays.hound.partners_and_sidelobes`) stay.
+    """
+    n = len(modes)
+    rows = used["index"].to_numpy()
+    is_used = np.zeros(n, bool)
+    is_used[rows] = True
+    span = float(tk.max() - tk.min()) if tk.size > 1 else 1.0
+    # the picks' reflections are those of the Kepler data they were found in
+    _, sidelobe = partners_and_sidelobes(modes, {**td, "segment_length": seg}, span, fastest_cadence(tk))
+    loose = np.zeros(n, bool)
+    loose[rows[measured & ~kept]] = True
+    left_out = np.zeros(n, bool)
+    left_out[rows[~measured]] = True
+    others = ~is_used & ~sidelobe
+    on = used[measured]
+    partner = np.zeros(n, bool)
+    if others.any():
+        partner[np.flatnonzero(others)] = fitted_partners(
+            modes[others], on["frequency"].to_numpy(float), on["amplitude"].to_numpy(float), seg,
+            float(td["partner_min_ratio"]), cadence=fastest_cadence(tt))
+    extra = loose | partner
+    subtract = (others & ~partner) | left_out
+    fitted = np.zeros(n, bool)
+    fitted[rows[kept]] = True
+    light = tess_light(tt, ft, modes, fitted | extra, subtract)
+    return modes["frequency"].to_numpy(float)[extra], light

@@ -1,19 +1,23 @@
-"""Issue 17 (b): per-mode zero points of Kepler + TESS joint delays (phasemod.fitting.instruments.mode_zero_points).
+"""Issue 17: per-mode zero points of Kepler + TESS joint delays (phasemod.timedelays.zero_points), as wired.
 
 A Kepler + TESS hare (3000-d orbit, TESS FFIs of the Kepler field) is simulated twice with the same draws, once
 with a passband phase offset per mode in the TESS points (a few degrees; Kepler and TESS see a mode at slightly
-different phases).  The per-mode zero points must recover the injected offsets (as delays, relative to their
-weighted mean: the common part is the instrument's zero point in the fit), and leave the per-mode delays agreeing.
+different phases).  The joint delays (:func:`phasemod.timedelays.joint.joint_time_delays`, the path of the survey
+and of ``phasemod.analyse``) must recover the injected offsets (as delays, relative to their weighted mean: the
+common part is the instrument's zero point in the fit), leave the per-mode delays agreeing, and give an orbit fit
+with P and a1 sin i / c within their errors.  A single star's joint TESS delays must scatter as their errors say.
 """
 
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
+from phasemod import fitting
 from phasemod.constants import DAY
-from phasemod.fitting.instruments import mode_zero_points
 from phasemod.simulate.tess import simulate_tess_star
 from phasemod.timedelays.joint import joint_time_delays
+from phasemod.timedelays.zero_points import mode_zero_points
 
 ORBIT = dict(porb=3000.0, asini=300.0, e=0.2, varpi=1.0, phi_p=0.3)
 SECTORS = "14;15;26;40;41;53;54;55"
@@ -21,17 +25,18 @@ SECTORS = "14;15;26;40;41;53;54;55"
 OFFSETS = np.array([0.03, -0.05, 0.0, 0.06, -0.02, 0.04, -0.06, 0.01])
 
 
-def _joint(offsets):
+def _joint(offsets, **kw):
     lc, truth = simulate_tess_star({**ORBIT, "n_modes": 8, "noise_mmag": 0.3}, SECTORS, "ffi", with_kepler=True,
                                    seed=1, target="joint", tess_phase_offsets=offsets)
-    delays, modes, info = joint_time_delays(lc["time"], lc["flux"], lc["sector"])
+    delays, modes, info = joint_time_delays(lc["time"], lc["flux"], lc["sector"], **kw)
     assert info["cycle_count_unambiguous"]
-    return truth, delays, modes
+    return truth, delays, modes, info
 
 
 @pytest.fixture(scope="module")
-def pair():
-    return _joint(None), _joint(OFFSETS)
+def hares():
+    """(plain, with passband offsets, with offsets but no per-mode zero points): each (truth, delays, modes, info)."""
+    return _joint(None), _joint(OFFSETS), _joint(OFFSETS, per_mode_zero_points=False)
 
 
 def _levels(delays):
@@ -45,38 +50,85 @@ def _levels(delays):
     return float(np.sum(level**2 * g["w"])), level
 
 
-def test_per_mode_zero_points_recover_injected_passband_offsets(pair):
-    (truth, plain, modes), (_, shifted, modes_s) = pair
-    # the Kepler part is the same: same modes, same cycle errors
-    np.testing.assert_allclose(modes["frequency"], modes_s["frequency"])
-    _, table0 = mode_zero_points(plain, modes)
-    fixed, table = mode_zero_points(shifted, modes_s)
-    assert table["free"].all()  # sigma_zp >= the level's error for every mode of this hare (rule below)
+def test_the_joint_delays_recover_injected_per_mode_passband_offsets(hares):
+    (truth, plain, modes, info0), (_, shifted, modes_s, info), (_, raw, _, _) = hares
+    np.testing.assert_allclose(modes["frequency"], modes_s["frequency"])  # the Kepler part is the same
+    table0, table = pd.DataFrame(info0["mode_zero_points"]), pd.DataFrame(info["mode_zero_points"])
+    assert table["free"].all()  # sigma_zp (the frequency error over the gap) >= the level's error for every mode
+    assert modes_s.loc[modes_s["tess_kept"].eq(True), "tess_offset"].notna().all()
     # the injected offsets as delays: phase + dphi in TESS moves the delay by -dphi / (2 pi nu)
     nu_true = truth["modes"]["nu"].to_numpy()
     j = np.array([np.argmin(np.abs(nu_true - f)) for f in table["frequency"]])
     injected = -OFFSETS[j] / (2 * np.pi * table["frequency"].to_numpy()) * DAY
     weights = 1.0 / table["level_err"].to_numpy() ** 2
     injected_rel = injected - np.sum(weights * injected) / np.sum(weights)
-    assert np.ptp(injected_rel) > 20.0  # tens of seconds between modes: more than the levels' errors
+    assert np.ptp(injected_rel) > 20.0  # tens of seconds between modes: far more than the levels' errors
     recovered = table["offset"].to_numpy() - table0["offset"].to_numpy()  # the same noise in both
-    # to within one constant (the fit's weights of the mean-zero condition are the modes' TESS weights)
+    # to within one constant (the mean-zero condition's weights are the modes' TESS weights)
     assert np.ptp(recovered - injected_rel) < 1.0, recovered - injected_rel
-    # after the per-mode zero points the modes agree as they did without the offsets
-    chi2_shifted, _ = _levels(shifted)
-    chi2_fixed, _ = _levels(fixed)
-    chi2_plain, _ = _levels(plain)
-    assert chi2_shifted > 10 * max(chi2_plain, 1.0)
-    assert chi2_fixed < 1.0 and chi2_fixed <= chi2_plain + 1e-9
+    # each offset against its own error: the plain hare's offsets are the frequency errors across the gap
+    assert np.all(np.abs(table0["offset"]) < 4.0 * np.hypot(table0["sigma_zp"], table0["level_err"]))
+    # without the per-mode zero points the modes disagree; with them they agree
+    chi2_raw, _ = _levels(raw)
+    chi2_fixed, _ = _levels(shifted)
+    assert chi2_raw > 100.0 and chi2_fixed < 1.0
 
 
-def test_the_tess_mean_only_moves_by_a_constant(pair):
+def test_the_fit_of_joint_delays_with_per_mode_offsets_finds_the_orbit(hares):
+    _, (_, shifted, _, _), _ = hares
+    mean = shifted[shifted["mode"] == "mean"]
+    fit = fitting.fit_orbit(mean, m1=1.8, seed=1, target="offsets", n_steps=400, n_burn=400, max_steps=800).summary
+    for name in ("porb", "asini"):
+        err = fit[name + "_err_plus"] if fit[name] < ORBIT[name] else fit[name + "_err_minus"]
+        assert abs(fit[name] - ORBIT[name]) < 2.5 * err, (name, fit[name], err)
+
+
+def test_the_tess_mean_only_moves_by_a_constant(hares):
     """What per-mode offsets do to the mean delays: one constant (the instrument's zero point takes it)."""
-    (_, plain, _), (_, shifted, _) = pair
+    (_, plain, _, _), (_, shifted, _, _), _ = hares
     tess = lambda d: d[(d["instrument"] == "tess") & (d["mode"] == "mean")].set_index("segment_start")["tau"]  # noqa: E731
     diff = (tess(shifted) - tess(plain)).to_numpy()
     # the modes' offsets differ by tens of seconds; their weighted mean moves every TESS segment alike
     assert np.std(diff) < 0.5, (np.median(diff), np.std(diff))
+
+
+@pytest.fixture(scope="module")
+def single():
+    """A single star: Kepler Q0-17 and 13 Kepler-field FFI sectors (30-min, 10-min, 200-s), 8 modes, 0.3 mmag.
+
+    Two of its modes are 0.094 c/d apart (a partner fitted in the 10-d segments, as in Kepler).
+    """
+    lc, _ = simulate_tess_star({"porb": None, "asini": 0.0, "n_modes": 8, "noise_mmag": 0.3},
+                               "14;15;26;40;41;53;54;55;74;75;80;81;82", "ffi", with_kepler=True, seed=1,
+                               target="joint_single")
+    return lc
+
+
+def _tess_chi2(delays):
+    """chi^2 and degrees of freedom of the TESS per-mode delays about each mode's own level (no orbit)."""
+    rows = delays[(delays["instrument"] == "tess") & (delays["mode"] != "mean")]
+    chi2, dof = 0.0, 0
+    for _, g in rows.groupby("mode"):
+        w = 1.0 / g["tau_err"].to_numpy() ** 2
+        tau = g["tau"].to_numpy()
+        chi2 += float(np.sum(w * (tau - np.sum(w * tau) / w.sum()) ** 2))
+        dof += len(g) - 1
+    return chi2, dof
+
+
+def test_a_single_stars_joint_tess_delays_scatter_as_their_errors_say(single):
+    delays, _, info = joint_time_delays(single["time"], single["flux"], single["sector"])
+    chi2, dof = _tess_chi2(delays)
+    assert dof > 150
+    # 99.9 per cent two-sided band of chi^2 with dof degrees of freedom (the Kepler delays' own, 1.0-1.2, pass it)
+    assert stats.chi2.ppf(0.0005, dof) < chi2 < stats.chi2.ppf(0.9995, dof), chi2 / dof
+    assert info["tess_partners_fitted"]  # the close pair's weaker mode is fitted in every TESS segment
+    # the old TESS segments (the other picks left in the light curve): errors 2-4 times too large
+    old, _, _ = joint_time_delays(single["time"], single["flux"], single["sector"], other_picks=False)
+    assert _tess_chi2(old)[0] / dof > 3.0
+    tess = lambda d: d[(d["instrument"] == "tess") & (d["mode"] == "mean")]["tau_err"].median()  # noqa: E731
+    assert tess(old) > 2.5 * tess(delays)
+
 
 def test_no_per_mode_zero_point_where_the_frequencies_hold_across_the_gap():
     """cycle_error x (1 / nu) well below the levels' errors: delays untouched, nothing fitted."""
@@ -96,3 +148,15 @@ def test_no_per_mode_zero_point_where_the_frequencies_hold_across_the_gap():
     assert table["free"].all()
     np.testing.assert_allclose(table["offset"], [1.0, -1.0], atol=1e-6)
     np.testing.assert_allclose(out.loc[out["mode"] != "mean", "tau"].to_numpy()[:2], [0.0, 0.0], atol=1e-6)
+
+
+def test_levels_that_disagree_get_zero_points_even_with_precise_frequencies():
+    """A passband offset on modes whose frequencies hold across the gap: the levels tell, every mode gets one."""
+    rows = [{"mode": m, "instrument": "tess", "segment_start": 10.0 * k, "tau": tau, "tau_err": 2.0}
+            for k in range(6) for m, tau in (("0", 10.0), ("1", -10.0), ("mean", 0.0))]
+    delays = pd.DataFrame(rows)
+    modes = pd.DataFrame({"frequency": [15.0, 20.0], "use": [True, True], "cycle_error": [1e-5, 1e-5]})
+    out, table = mode_zero_points(delays, modes)
+    assert table["free"].all()
+    np.testing.assert_allclose(table["offset"], [10.0, -10.0], atol=1e-6)
+    np.testing.assert_allclose(out.loc[out["mode"] != "mean", "tau"], 0.0, atol=1e-6)
