@@ -40,13 +40,20 @@ from phasemod.config import settings
 from phasemod.constants import DAY
 from phasemod.photometry.cadence import fastest_cadence, piece_bounds
 from phasemod.photometry.filtering import highpass_lightcurve
+from phasemod.photometry.frequencies import nonlinear_fit, sinusoids
 from phasemod.timedelays.adaptive import fitted_partners
 from phasemod.timedelays.hound import find_modes, partners_and_sidelobes, target_time_delays
-from phasemod.timedelays.segments import measure_time_delays, weighted_mean_delay
+from phasemod.timedelays.segments import (
+    make_segments,
+    measure_time_delays,
+    segment_means,
+    weighted_mean_delay,
+    wrap_phase,
+)
 from phasemod.timedelays.zero_points import mode_zero_points
 
 __all__ = ["joint_time_delays", "tess_delays_against_kepler", "is_kepler_and_tess", "cycle_shifts", "tess_light",
-           "VISIT_GAP"]
+           "tied_time_delays", "VISIT_GAP"]
 
 #: Gap [d] that separates two TESS visits (runs of consecutive sectors: 1-d downlinks between them).
 VISIT_GAP = 5.0
@@ -162,6 +169,97 @@ def tess_light(time, flux, modes, fitted, subtract, visit_gap: float = VISIT_GAP
     return light
 
 
+def tied_time_delays(time, flux, freqs, reference_phases, ties, segment_length, min_coverage, t_ref, extra_freqs=()):
+    """Per-mode delays of TESS segments in which each mode carries its unresolved Kepler neighbours.
+
+    A pick closer to a mode than a segment resolves (and no partner the segments can fit) beats
+    with it; Kepler's delays subtract it with its phase from the four Kepler years, but across the
+    gap that phase is not known, and a TESS visit of one sector does not resolve it either (0.03 c/d
+    in 27 d).  Its phase relative to its mode is known, though: the orbit delays both alike (their
+    frequencies differ by far less than 1 / delay), so mode ``j`` is fitted in every segment as the
+    template ``sum_k r_k cos(2 pi nu_k (t - t_ref) + psi_k + phi)`` over itself (``r = 1, psi = 0``)
+    and its neighbours (``r_k = A_k / A_j``, ``psi_k = phi_k - phi_j`` from Kepler), one amplitude
+    and one phase ``phi`` free, as :func:`~phasemod.timedelays.segments.fit_phases` fits one sinusoid.
+
+    Parameters
+    ----------
+    time, flux : numpy.ndarray
+        The TESS points [d], flux [mmag] (sorted).
+    freqs, reference_phases : numpy.ndarray
+        The modes [c/d] and their Kepler phases [rad] (``t_ref``).
+    ties : list of list of (float, float, float)
+        Per mode, its neighbours' (frequency [c/d], amplitude ratio, phase relative to the mode [rad]).
+    segment_length, min_coverage, t_ref : float
+        As :func:`~phasemod.timedelays.segments.measure_time_delays`.
+    extra_freqs : array_like, optional
+        Frequencies [c/d] fitted freely in every segment beside the modes.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`~phasemod.timedelays.segments.measure_time_delays`.
+    """
+    freqs = np.asarray(freqs, dtype=float)
+    extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
+    segments = make_segments(time, segment_length, min_coverage)
+    if not segments:
+        raise ValueError("no segment has enough data for time delays")
+    n_seg, m = len(segments), freqs.size
+    n_par = 2 * (m + extra.size) + 1
+    amp, phase, phase_err = (np.full((n_seg, m), np.nan) for _ in range(3))
+    for i, seg in enumerate(segments):
+        t, y = time[seg.first:seg.stop], flux[seg.first:seg.stop]
+        if t.size <= n_par:
+            continue
+        cos, sin = [], []
+        for j in range(m):
+            x = 2.0 * np.pi * freqs[j] * (t - t_ref)
+            c, s_ = np.cos(x), np.sin(x)
+            for f_k, r_k, psi_k in ties[j]:
+                xk = 2.0 * np.pi * f_k * (t - t_ref) + psi_k
+                c, s_ = c + r_k * np.cos(xk), s_ + r_k * np.sin(xk)
+            cos.append(c)
+            sin.append(s_)
+        xe = 2.0 * np.pi * np.multiply.outer(t - t_ref, extra)
+        design = np.column_stack([*cos, *sin, np.cos(xe), np.sin(xe), np.ones(t.size)])
+        coef, _, rank, _ = np.linalg.lstsq(design, y, rcond=None)
+        if rank < n_par:
+            continue
+        resid = y - design @ coef
+        cov = np.linalg.inv(design.T @ design) * (resid @ resid / (t.size - n_par))
+        a, b = coef[:m], coef[m:2 * m]
+        var_a, var_b = np.diag(cov)[:m], np.diag(cov)[m:2 * m]
+        cov_ab = cov[np.arange(m), m + np.arange(m)]
+        amp[i] = np.hypot(a, b)
+        phase[i] = np.arctan2(-b, a)
+        phase_err[i] = np.sqrt((b * b * var_a + a * a * var_b - 2 * a * b * cov_ab) / amp[i] ** 4)
+    dphi = np.where(np.isfinite(phase), wrap_phase(phase - np.asarray(reference_phases, dtype=float)), np.nan)
+    good = np.isfinite(dphi)
+    for j in range(m):
+        dphi[good[:, j], j] = np.unwrap(dphi[good[:, j], j])
+    tau = -dphi / (2.0 * np.pi * freqs) * DAY
+    tau_err = phase_err / (2.0 * np.pi * freqs) * DAY
+    mean_tau, mean_err = weighted_mean_delay(tau, tau_err, axis=1)
+    mids = segment_means(time, segments)
+    spread = np.sqrt(np.maximum(segment_means((time - t_ref) ** 2, segments) - (mids - t_ref) ** 2, 0.0))
+    blocks = m + 1
+    table = pd.DataFrame({
+        "mode": np.repeat(np.array([str(j) for j in range(m)] + ["mean"], dtype=object), n_seg),
+        "frequency": np.repeat(np.concatenate([freqs, [np.nan]]), n_seg),
+        "time": np.tile(mids, blocks),
+        "segment_start": np.tile(np.array([s.start for s in segments], dtype=float), blocks),
+        "segment_end": np.tile(np.array([s.end for s in segments], dtype=float), blocks),
+        "n_points": np.tile(np.array([s.n_points for s in segments], dtype=np.int64), blocks),
+        "time_rms": np.tile(spread, blocks),
+        "tau": np.concatenate([tau.T.ravel(), mean_tau]),
+        "tau_err": np.concatenate([tau_err.T.ravel(), mean_err]),
+        "amplitude": np.concatenate([amp.T.ravel(), np.full(n_seg, np.nan)]),
+    })
+    table = table[np.isfinite(table["tau"].to_numpy())].reset_index(drop=True)
+    table.attrs.update(t_ref=float(t_ref), segment_length=float(segment_length))
+    return table
+
+
 def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 0.1, min_margin: float = 10.0,
                       tess_segment_length: float | None = None, other_picks: bool = True,
                       per_mode_zero_points: bool = True):
@@ -257,11 +355,16 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
                          f"(smallest frequency_err x gap: {cycle_error.min():.3g} cycles >= {max_cycle_error})")
     seg = float(tess_segment_length or info["segment_length"])
     freqs = used.loc[kept, "frequency"].to_numpy()
-    extra = np.array([])
+    extra, ties = np.array([]), []
     if other_picks:
-        extra, ft = _other_picks(modes, used, kept, measured.to_numpy(), tt, ft, time[kepler], td, seg)
-    tdel = measure_time_delays(tt, ft, freqs, segment_length=seg, min_coverage=td["min_coverage"], t_ref=t_ref,
-                               reference_phases=used.loc[kept, "phase"].to_numpy(), extra_freqs=extra)
+        extra, ties, ft = _other_picks(modes, used, kept, measured.to_numpy(), tt, ft, time[kepler], hp[kepler],
+                                       td, seg)
+    if any(ties):
+        tdel = tied_time_delays(tt, ft, freqs, used.loc[kept, "phase"].to_numpy(), ties, seg, td["min_coverage"],
+                                t_ref, extra)
+    else:
+        tdel = measure_time_delays(tt, ft, freqs, segment_length=seg, min_coverage=td["min_coverage"], t_ref=t_ref,
+                                   reference_phases=used.loc[kept, "phase"].to_numpy(), extra_freqs=extra)
     per_mode = tdel[tdel["mode"] != "mean"].copy()
     # within TESS each mode's delays move by far less than half its period: unwrap them about their median
     period = DAY / freqs
@@ -309,18 +412,43 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
     info = {**info, "tess_segment_length": seg, "cycle_chi2": chi2, "cycle_margin": margin,
             "cycle_count_unambiguous": bool(margin >= min_margin), "n_modes_tess": int(kept.sum()),
             "tess_partners_fitted": [float(x) for x in extra],
+            "tess_neighbours_tied": [float(f) for tie in ties for f, _, _ in tie],
             "mode_zero_points": None if zero_points is None else zero_points.to_dict("records")}
     return delays, out, info
 
 
-def _other_picks(modes, used, kept, measured, tt, ft, tk, td, seg):
-    """(frequencies fitted in every TESS segment beside the modes, TESS flux less the picks subtracted).
+def _tie(tk, fk, modes, j, group):
+    """(frequency, amplitude ratio, relative phase) of the picks ``group`` tied to mode ``j`` (rows of ``modes``).
+
+    The extraction refines only the used modes' frequencies; a weaker pick keeps its
+    prewhitening frequency, good to a few 1e-6 c/d, which over a 10-yr gap turns its phase
+    relative to the mode by degrees.  The mode and its neighbours are fitted again together
+    (non-linearly) on the Kepler points, the other picks subtracted at their fitted values.
+    """
+    f, a, ph = (modes[c].to_numpy(float) for c in ("frequency", "amplitude", "phase"))
+    t_ref = float(modes["t_ref"].iloc[0])
+    own = [j, *group]
+    rest = np.setdiff1d(np.arange(f.size), own)
+    values = fk - (sinusoids(tk, f[rest], a[rest], ph[rest], t_ref) if rest.size else 0.0)
+    try:
+        nf, na, nph, _, _ = nonlinear_fit(tk, values, f[own], a[own], ph[own], t_ref)
+    except (np.linalg.LinAlgError, ValueError):
+        nf, na, nph = f[own], a[own], ph[own]
+    if not (np.all(np.isfinite(nf)) and np.all(np.abs(nf - f[own]) < 1.0 / max(np.ptp(tk), 1.0))):
+        nf, na, nph = f[own], a[own], ph[own]  # the refit wandered: the extraction's values
+    return [(float(nf[i]), float(na[i] / na[0]), float(nph[i] - nph[0])) for i in range(1, len(own))]
+
+
+def _other_picks(modes, used, kept, measured, tt, ft, tk, fk, td, seg):
+    """(frequencies fitted in every TESS segment beside the modes, ties, TESS flux less the picks subtracted).
 
     In every segment: used modes measured in Kepler but not kept for TESS (their frequencies are too
     loose to count cycles, still resolved modes) and the strong unresolved partners of the measured
-    modes (as the Kepler delays fit them, with TESS's cadence).  Subtracted visit by visit
-    (:func:`tess_light`): the other unused picks and the used modes the segments leave out.  The
-    orbit's sidelobes (:func:`~phasemod.timedelays.hound.partners_and_sidelobes`) stay.
+    modes (as the Kepler delays fit them, with TESS's cadence).  Tied to a kept mode
+    (:func:`tied_time_delays`): the other picks, and the used modes the segments leave out, within
+    1 / segment length of it (weaker than it).  Subtracted visit by visit (:func:`tess_light`): the
+    rest of the unused picks.  The orbit's sidelobes
+    (:func:`~phasemod.timedelays.hound.partners_and_sidelobes`) stay.
     """
     n = len(modes)
     rows = used["index"].to_numpy()
@@ -341,8 +469,20 @@ def _other_picks(modes, used, kept, measured, tt, ft, tk, td, seg):
             modes[others], on["frequency"].to_numpy(float), on["amplitude"].to_numpy(float), seg,
             float(td["partner_min_ratio"]), cadence=fastest_cadence(tt))
     extra = loose | partner
-    subtract = (others & ~partner) | left_out
+    # picks within a segment's resolution of a kept mode (not fitted as partners): tied to that mode
+    f, a, ph = (modes[c].to_numpy(float) for c in ("frequency", "amplitude", "phase"))
+    kept_rows = rows[kept]
+    groups = [[] for _ in kept_rows]
+    tied = np.zeros(n, bool)
+    for k in np.flatnonzero((others & ~partner) | left_out):
+        sep = np.abs(f[kept_rows] - f[k])
+        j = int(np.argmin(sep))
+        if sep[j] < 1.0 / seg and a[k] < a[kept_rows[j]]:
+            groups[j].append(k)
+            tied[k] = True
+    ties = [_tie(tk, fk, modes, kept_rows[j], group) if group else [] for j, group in enumerate(groups)]
+    subtract = ((others & ~partner) | left_out) & ~tied
     fitted = np.zeros(n, bool)
-    fitted[rows[kept]] = True
+    fitted[kept_rows] = True
     light = tess_light(tt, ft, modes, fitted | extra, subtract)
-    return modes["frequency"].to_numpy(float)[extra], light
+    return f[extra], ties, light

@@ -75,8 +75,12 @@ def test_half_of_the_orbits_at_the_tess_limit_are_found(tess_single):
 
 # --- Kepler + TESS: the joint limits (phasemod.fitting.instruments.tess_gain) against injections into the joint
 # delays (the detection alone; the whole hound would cost a Kepler star's hound per injection).  Measured
-# (docs/tess.md, 16 phases): P = 3000 d, limit 1.94 s: detected 5/16 at the limit, 11/16 at 1.5x, 12/16 at 2x;
-# P = 10,000 d, limit 4.72 s: 4/16, 9/16, 11/16; in every case the peak lies at an alias near 1,760-1,800 d.
+# (docs/tess.md, 16 phases, the TESS segments' other picks fitted or subtracted since 2026-12-24): P = 3000 d,
+# limit 1.25 s: detected 6/16 at the limit, 11/16 at 1.5x, 12/16 at 2x; P = 10,000 d, limit 2.66 s: 7/16, 11/16,
+# 14/16 (before: 1.94 s, 5/16, 11/16, 12/16; 4.72 s, 4/16, 9/16, 11/16).  The peak is never the period: a 3000-d
+# orbit peaks at 2,804-2,828 d or 1,699-1,771 d, a 10,000-d one at 2,160-2,800 d.  The same noise-free curve on the
+# same times and errors does that in DelaySearch's spectrum (the line fitted first, then the sinusoid: 2,817 or
+# 1,753 d by orbital phase), while fitting the line and the sinusoid together peaks at 3,003 d at every phase.
 
 JOINT_SECTORS = "14;15;26;40;41;53;54;55;74;75;80;81;82"
 
@@ -116,7 +120,8 @@ def test_the_joint_limit_is_right_within_a_factor_of_two(joint_single, porb):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 17 (c): the joint detection's peak is an alias (~1,770 d) for orbits of "
-                                       "3000 d at twice the joint limit (0/16 within 5 per cent; docs/tess.md)")
+@pytest.mark.xfail(strict=True, reason="issue 17 (c): the joint detection's peak for a 3000-d orbit at twice the joint "
+                                       "limit is at ~2,810 d or ~1,750 d (0/16 within 5 per cent): the search's spectrum "
+                                       "subtracts the line before the sinusoid (phasemod.detection.search; docs/tess.md)")
 def test_the_joint_detection_finds_the_period_of_a_3000_day_orbit(joint_single):
     assert _joint_injections(joint_single, 3000.0, 2.0)[1] >= 0.5

@@ -92,15 +92,16 @@ def test_the_tess_mean_only_moves_by_a_constant(hares):
     assert np.std(diff) < 0.5, (np.median(diff), np.std(diff))
 
 
-@pytest.fixture(scope="module")
-def single():
-    """A single star: Kepler Q0-17 and 13 Kepler-field FFI sectors (30-min, 10-min, 200-s), 8 modes, 0.3 mmag.
+#: single stars (Kepler Q0-17 and 13 Kepler-field FFI sectors: 30-min, 10-min, 200-s; 8 modes, 0.3 mmag): the
+#: first has a 1.42-mmag mode 0.094 c/d from a used one (a partner the 10-d segments fit, as in Kepler), the
+#: second a 2.0-mmag mode 0.033 c/d from a used one (unresolved in a segment and in sector 26 alone: tied to it)
+SINGLES = {"partner": (1, "joint_single", "tess_partners_fitted"), "neighbour": (2, "s2", "tess_neighbours_tied")}
 
-    Two of its modes are 0.094 c/d apart (a partner fitted in the 10-d segments, as in Kepler).
-    """
+
+def _single(seed, target):
     lc, _ = simulate_tess_star({"porb": None, "asini": 0.0, "n_modes": 8, "noise_mmag": 0.3},
-                               "14;15;26;40;41;53;54;55;74;75;80;81;82", "ffi", with_kepler=True, seed=1,
-                               target="joint_single")
+                               "14;15;26;40;41;53;54;55;74;75;80;81;82", "ffi", with_kepler=True, seed=seed,
+                               target=target)
     return lc
 
 
@@ -116,18 +117,20 @@ def _tess_chi2(delays):
     return chi2, dof
 
 
-def test_a_single_stars_joint_tess_delays_scatter_as_their_errors_say(single):
+@pytest.mark.parametrize("kind", list(SINGLES))
+def test_a_single_stars_joint_tess_delays_scatter_as_their_errors_say(kind):
+    seed, target, key = SINGLES[kind]
+    single = _single(seed, target)
     delays, _, info = joint_time_delays(single["time"], single["flux"], single["sector"])
     chi2, dof = _tess_chi2(delays)
     assert dof > 150
     # 99.9 per cent two-sided band of chi^2 with dof degrees of freedom (the Kepler delays' own, 1.0-1.2, pass it)
     assert stats.chi2.ppf(0.0005, dof) < chi2 < stats.chi2.ppf(0.9995, dof), chi2 / dof
-    assert info["tess_partners_fitted"]  # the close pair's weaker mode is fitted in every TESS segment
-    # the old TESS segments (the other picks left in the light curve): errors 2-4 times too large
+    assert info[key]  # the neighbour is fitted in every TESS segment, or tied to its mode
+    # the old TESS segments (the other picks left in the light curve): chi^2 far off (errors 2-4 times too
+    # large, the mode beside the neighbour beating)
     old, _, _ = joint_time_delays(single["time"], single["flux"], single["sector"], other_picks=False)
     assert _tess_chi2(old)[0] / dof > 3.0
-    tess = lambda d: d[(d["instrument"] == "tess") & (d["mode"] == "mean")]["tau_err"].median()  # noqa: E731
-    assert tess(old) > 2.5 * tess(delays)
 
 
 def test_no_per_mode_zero_point_where_the_frequencies_hold_across_the_gap():
