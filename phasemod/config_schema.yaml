@@ -812,7 +812,9 @@ properties:
         type: integer
         minimum: 100
         default: 20000
-        description: Most steps per chain before the fit is flagged `converged = False`.
+        description: >-
+          Most steps per chain before the fit is flagged `converged = False`, unless the run is on its
+          way to the targets (max_extension).
       rhat_target:
         type: number
         exclusiveMinimum: 1
@@ -842,6 +844,14 @@ properties:
           Most unconverged production runs whose chains spread beyond what the proposal was built for
           that are turned into burn-in (proposal adapted again, production restarted); their steps count
           towards max_steps.
+      max_extension:
+        type: number
+        minimum: 1
+        default: 3.0
+        description: >-
+          A run not converged at max_steps whose chains agree (R-hat < 1.05) and whose smallest ESS,
+          growing in proportion to its steps, would meet ess_target within this many times max_steps
+          goes on up to that; runs far from the targets stop at max_steps. 1 = always stop at max_steps.
       max_period_factor:
         type: number
         exclusiveMinimum: 0

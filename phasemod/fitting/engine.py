@@ -15,9 +15,12 @@ hand both to :func:`sample_posterior`, which runs every fit the same way:
 1. dispersed starts around the least-squares solution, proposal covariance
    from its curvature;
 2. :func:`phasemod.fitting.mcmc.sample` (Metropolis-Hastings, adapted during
-   burn-in only) until the split R-hat and ESS of every sampled parameter
-   *and* of the reported functions of them (e, varpi, phi_p, t_p, mass
-   function, ...) meet the targets, or ``max_steps``;
+   burn-in only; half the steps Gaussian in the sampled parameters, half in
+   (e, varpi) for the eccentricity vector, :data:`ECC_MOVE_FRACTION`) until the
+   split R-hat and ESS of every sampled parameter *and* of the reported
+   functions of them (e, varpi, phi_p, t_p, mass function, ...) meet the
+   targets, or ``max_steps`` (up to ``max_extension`` times that for a run
+   whose ESS says it will meet them);
 3. physical chains: tau0, gradient and gamma, integrated out analytically,
    drawn from their exact conditionals for every sample;
 4. posterior summaries (medians and 15.9 / 84.1 per cent points), the same
@@ -137,6 +140,11 @@ from phasemod.seeding import target_rng
 # The survey's default settings (phasemod/config_schema.yaml, the one place they are written).
 FIT = defaults("fit")
 
+#: Share of the sampler's steps taken in (e, varpi) instead of the sampled eccentricity vector
+#: (:func:`phasemod.fitting.mcmc.sample`, ``ecc_fraction``): eccentric orbits whose varpi is poorly
+#: measured have posteriors on an arc of nearly constant e, along which Cartesian steps crawl.
+ECC_MOVE_FRACTION = 0.5
+
 __all__ = ["Posterior", "dispersed_starts", "default_porb_range", "sample_posterior", "fit_orbit", "fit_joint",
            "fit_table"]
 
@@ -212,7 +220,8 @@ def _alternative_periods(problem, start):
 
 
 def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_steps, rhat_target, ess_target,
-                     mixture=None, columns=(), de_fraction=FIT["de_fraction"], max_readapt=FIT["max_readapt"]):
+                     mixture=None, columns=(), de_fraction=FIT["de_fraction"], max_readapt=FIT["max_readapt"],
+                     max_extension=FIT["max_extension"]):
     """Sample one problem's posterior from its start and read the result off the chains.
 
     Steps: dispersed starts around ``start`` (:func:`dispersed_starts`);
@@ -241,6 +250,9 @@ def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_step
         Share of differential-evolution moves (:func:`phasemod.fitting.mcmc.sample`).
     max_readapt : int, optional
         Most production runs that may become burn-in (:func:`phasemod.fitting.mcmc.sample`).
+    max_extension : float, optional
+        A run short of the targets at ``max_steps`` goes on up to this many times
+        ``max_steps`` while its ESS says it will get there (:func:`phasemod.fitting.mcmc.sample`).
 
     Returns
     -------
@@ -259,11 +271,14 @@ def sample_posterior(problem, start, rng, *, n_chains, n_steps, n_burn, max_step
     undefined in part of the posterior and their chains need not mix.
     """
     x0 = dispersed_starts(start.centre, start.cov, problem.log_prob, int(n_chains), rng)
+    ecc = (problem.names.index("sqrt_e_cos_w"), problem.names.index("sqrt_e_sin_w")) \
+        if {"sqrt_e_cos_w", "sqrt_e_sin_w"} <= set(problem.names) else None
     res = mcmc.sample(problem.log_prob, x0, start.cov, rng, n_steps=n_steps, n_burn=n_burn, max_steps=max_steps,
                       names=problem.names, periodic=problem.periodic, rhat_target=rhat_target,
                       ess_target=ess_target, floor=problem.floor, derived=problem.derived, mixture=mixture,
                       de_fraction=de_fraction, max_readapt=max_readapt, gate=problem.gate,
-                      blob_derived=problem.blob_derived)
+                      blob_derived=problem.blob_derived, ecc=ecc, ecc_fraction=ECC_MOVE_FRACTION,
+                      max_extension=max_extension)
     chains = problem.physical(res, rng)
     names = list(problem.physical_names)
     summary = summarise_chains(chains, names, columns)
@@ -384,6 +399,7 @@ def fit_orbit(
     mixture=None,
     de_fraction=FIT["de_fraction"],
     max_readapt=FIT["max_readapt"],
+    max_extension=FIT["max_extension"],
     error_scale=False,
     asini_prior=FIT["asini_prior"],
     instrument_zero_points=FIT["instrument_zero_points"],
@@ -453,6 +469,10 @@ def fit_orbit(
     max_readapt : int, optional
         Most unconverged production runs whose chains outgrew the proposal
         that become burn-in, the proposal adapted again on them.
+    max_extension : float, optional
+        A run not converged at ``max_steps`` whose chains agree and whose ESS,
+        growing with its steps, would meet the target within ``max_extension x
+        max_steps`` goes on up to that (:func:`phasemod.fitting.mcmc.sample`).
     error_scale : bool, optional
         Fit an error scale k of the delays beside the jitter: errors
         ``sqrt(k^2 sigma^2 + s^2)``, ln k uniform on
@@ -486,7 +506,7 @@ def fit_orbit(
         gradient=gradient, marginalise_linear=marginalise_linear, porb_fixed=porb_fixed, n_bins=n_bins,
         max_period_factor=max_period_factor, asini_max=asini_max, e_max=e_max, rhat_target=rhat_target,
         ess_target=ess_target, mixture=mixture, de_fraction=de_fraction, max_readapt=max_readapt,
-        error_scale=error_scale, asini_prior=asini_prior,
+        max_extension=max_extension, error_scale=error_scale, asini_prior=asini_prior,
         zero_points=(delays if instrument_zero_points and n_bins is None else None, zero_point_width))
     return FitResult(**_result_fields(target, problem, start, post, settings, report_data),
                      seconds=time.perf_counter() - clock)
@@ -504,7 +524,8 @@ def _result_fields(target, problem, start, post, settings, data):
 def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_burn, max_steps, segment_length,
                   t_ref, jitter, gradient, marginalise_linear, porb_fixed, n_bins, max_period_factor, asini_max,
                   e_max, rhat_target, ess_target, mixture, columns=(), de_fraction=FIT["de_fraction"],
-                  max_readapt=FIT["max_readapt"], error_scale=False, asini_prior=FIT["asini_prior"],
+                  max_readapt=FIT["max_readapt"], max_extension=FIT["max_extension"], error_scale=False,
+                  asini_prior=FIT["asini_prior"],
                   zero_points=(None, None)):
     """One star's delays: the compiled problem, its start (period search, PM2, grid) and the engine."""
     _check_options(target, jitter, n_bins)
@@ -534,7 +555,8 @@ def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_
                     gradient=bool(gradient), marginalise_linear=bool(marginalise_linear),
                     porb_fixed=porb_fixed, n_bins=n_bins, asini_max=float(asini_max), e_max=float(e_max),
                     rhat_target=rhat_target, ess_target=ess_target, segment_length_median=seg,
-                    de_fraction=float(de_fraction), max_readapt=int(max_readapt), error_scale=bool(error_scale),
+                    de_fraction=float(de_fraction), max_readapt=int(max_readapt),
+                    max_extension=float(max_extension), error_scale=bool(error_scale),
                     asini_prior=str(asini_prior))
     jitter_max = 10.0 * np.std(data.tau) + 10.0 * np.median(data.tau_err)
     common = dict(t_report=t_report, m1=float(m1), error_scale=bool(error_scale), asini_prior=str(asini_prior))
@@ -558,7 +580,8 @@ def _fit_one_star(delays, *, m1, porb_range, seed, target, n_chains, n_steps, n_
     start = orbit_start(best, prob, candidates, peaks)
     post = sample_posterior(prob, start, rng, n_chains=n_chains, n_steps=n_steps, n_burn=n_burn,
                             max_steps=max_steps, rhat_target=rhat_target, ess_target=ess_target, mixture=mixture,
-                            columns=columns, de_fraction=de_fraction, max_readapt=max_readapt)
+                            columns=columns, de_fraction=de_fraction, max_readapt=max_readapt,
+                            max_extension=max_extension)
     return prob, start, post, settings, report_data
 
 
@@ -593,6 +616,7 @@ def fit_joint(
     mixture=None,
     de_fraction=FIT["de_fraction"],
     max_readapt=FIT["max_readapt"],
+    max_extension=FIT["max_extension"],
     error_scale=False,
     asini_prior=FIT["asini_prior"],
     instrument_zero_points=False,
@@ -663,7 +687,7 @@ def fit_joint(
     clock = time.perf_counter()
     run = dict(seed=seed, target=target, n_chains=n_chains, n_steps=n_steps, n_burn=n_burn, max_steps=max_steps,
                rhat_target=rhat_target, ess_target=ess_target, mixture=mixture, de_fraction=de_fraction,
-               max_readapt=max_readapt)
+               max_readapt=max_readapt, max_extension=max_extension)
     if delays is not None and delays2 is None and rv1 is None and rv2 is None and start is None:
         # one star's delays: the delays-only fit, reported with the joint columns
         problem, st, post, settings, data = _fit_one_star(
@@ -737,12 +761,13 @@ def fit_joint(
                     porb_fixed=prob.porb_fixed, n_bins=n_bins, max_period_factor=float(max_period_factor),
                     asini_max=float(asini_max), e_max=float(e_max), rhat_target=rhat_target,
                     ess_target=ess_target, t_inner=t_inner, de_fraction=float(de_fraction),
-                    max_readapt=int(max_readapt), error_scale=bool(prob.error_scale), asini_prior=str(asini_prior))
+                    max_readapt=int(max_readapt), max_extension=float(max_extension),
+                    error_scale=bool(prob.error_scale), asini_prior=str(asini_prior))
     rng = target_rng(seed, target, "fit")
     post = sample_posterior(prob, st, rng, n_chains=n_chains, n_steps=n_steps, n_burn=n_burn, max_steps=max_steps,
                             rhat_target=rhat_target, ess_target=ess_target, mixture=mixture,
                             columns=JOINT_SUMMARY_COLUMNS + ("tau0", "gradient"), de_fraction=de_fraction,
-                            max_readapt=max_readapt)
+                            max_readapt=max_readapt, max_extension=max_extension)
     data = _with_t_ref(prob.d1, t_report)
     return JointFitResult(**_result_fields(target, prob, st, post, settings, data),
                           seconds=time.perf_counter() - clock, data2=d2, rv=rv, pulsators=2 if d2 is not None else 1)

@@ -19,6 +19,15 @@ rate into 0.15-0.50.  Here, in addition:
   ``max_steps`` is reached, each extension as long as the ESS so far says is
   needed (:func:`extension_steps`: at most ``n_steps``, at least a fifth of it); a
   run that stops short is flagged ``converged=False`` — never silently reported.
+  A run still short at ``max_steps`` whose chains agree and whose ESS says it
+  will get there within ``max_extension x max_steps`` goes on (longer chains
+  only where they are needed; multimodal or stuck runs stop at ``max_steps``);
+* optional *eccentricity-coordinate moves* (``ecc``, ``ecc_fraction``): Gaussian
+  steps taken in (e, varpi) instead of the sampled (sqrt(e) cos varpi,
+  sqrt(e) sin varpi), with their own covariance adapted in those coordinates;
+  the map's Jacobian is constant, so they are symmetric and exact.  They move
+  along the arcs of nearly constant e that eccentric orbits with a poorly
+  placed periastron give, where Cartesian steps crawl.
 
 Random numbers come only from the ``numpy.random.Generator`` passed in (use
 :func:`phasemod.seeding.target_rng`), so a run is reproducible.
@@ -43,11 +52,14 @@ __all__ = [
     "sample",
     "regularise",
     "de_steps",
+    "to_eccentricity_coordinates",
+    "from_eccentricity_coordinates",
     "split_rhat",
     "ess_bulk",
     "ess_tail",
     "diagnose",
     "effective_sample_size",
+    "needed_steps",
     "autocorrelation",
     "centre_periodic",
 ]
@@ -168,7 +180,7 @@ def _call(log_prob, x):
 
 
 def metropolis_hastings(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixture=None,
-                        archive=None, de_fraction=0.0, periodic=None):
+                        archive=None, de_fraction=0.0, periodic=None, ecc=None, ecc_cov=None, ecc_fraction=0.0):
     """Run Metropolis-Hastings chains side by side with a fixed, symmetric proposal.
 
     Parameters
@@ -202,6 +214,15 @@ def metropolis_hastings(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blob
     periodic : dict, optional
         ``{index: period}``: archive differences of periodic parameters are
         wrapped into (-period / 2, period / 2].
+    ecc : (int, int), optional
+        Indices of an eccentricity vector (sqrt(e) cos varpi, sqrt(e) sin varpi)
+        with a prior uniform in it.
+    ecc_cov : array_like, shape (ndim, ndim), optional
+        Proposal covariance of the *eccentricity-coordinate moves*: a Gaussian
+        step in the coordinates of :func:`to_eccentricity_coordinates` (e and
+        varpi in place of the pair, the others as they are), mapped back.
+    ecc_fraction : float, optional
+        Probability that a step (not a differential-evolution one) is such a move.
 
     Returns
     -------
@@ -217,10 +238,16 @@ def metropolis_hastings(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blob
     ``x`` from a distribution symmetric about 0 (a Gaussian, a scaled Gaussian
     or a scaled difference of two archive states), so ``q(x' | x) = q(x | x')``
     and the plain acceptance ``min(1, p(x') / p(x))`` keeps the target
-    distribution exactly (detailed balance), whatever the archive holds.
+    distribution exactly (detailed balance), whatever the archive holds.  An
+    eccentricity-coordinate move is symmetric in (e, varpi), and because
+    ``dx dy = de dvarpi / 2`` is constant its density in the sampled
+    coordinates is symmetric too: the same plain acceptance holds (a step to
+    e < 0 is rejected).  On a posterior that follows an arc of nearly constant
+    e (varpi poorly measured) such steps move along the arc, where Cartesian
+    steps must be short enough to stay on it.
     """
     chains, log_probs, accepted, blobs, _ = _run(log_prob, x0, proposal_cov, n_steps, rng, lp0, blobs0, mixture,
-                                                 archive, de_fraction, periodic)
+                                                 archive, de_fraction, periodic, ecc, ecc_cov, ecc_fraction)
     return chains, log_probs, accepted, blobs
 
 
@@ -266,9 +293,33 @@ def de_steps(archive, n, rng, periodic=None, noise=None):
     return out if noise is None else out + noise
 
 
+def to_eccentricity_coordinates(x, pair):
+    """Copy of ``x`` (..., ndim) with the pair (sqrt(e) cos varpi, sqrt(e) sin varpi) replaced by (e, varpi [rad]).
+
+    The map has a constant Jacobian, ``dx dy = de dvarpi / 2``, so a step that is
+    symmetric in (e, varpi) is symmetric in (x, y) too (:func:`metropolis_hastings`).
+    """
+    i, j = pair
+    out = np.array(x, dtype=float, copy=True)
+    out[..., i] = x[..., i] ** 2 + x[..., j] ** 2
+    out[..., j] = np.arctan2(x[..., j], x[..., i])
+    return out
+
+
+def from_eccentricity_coordinates(u, pair):
+    """The inverse of :func:`to_eccentricity_coordinates`; e < 0 gives NaN (zero probability)."""
+    i, j = pair
+    out = np.array(u, dtype=float, copy=True)
+    with np.errstate(invalid="ignore"):
+        r = np.where(u[..., i] >= 0.0, np.sqrt(np.abs(u[..., i])), np.nan)
+    out[..., i] = r * np.cos(u[..., j])
+    out[..., j] = r * np.sin(u[..., j])
+    return out
+
+
 def _run(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixture=None, archive=None,
-         de_fraction=0.0, periodic=None):
-    """:func:`metropolis_hastings`, plus the acceptance of each kind of move: {"gaussian": rate, "de": rate}."""
+         de_fraction=0.0, periodic=None, ecc=None, ecc_cov=None, ecc_fraction=0.0):
+    """:func:`metropolis_hastings`, plus the acceptance of each kind of move: {"gaussian", "de", "ecc": rate}."""
     x = np.array(x0, dtype=float, copy=True)
     n_chains, ndim = x.shape
     if lp0 is None:
@@ -293,9 +344,19 @@ def _run(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixtur
         use_de = rng.random((n_steps, n_chains)) < de_fraction
         de = de_steps(archive, (n_steps, n_chains), rng, periodic, noise=0.1 * steps)
         steps = np.where(use_de[..., None], de, steps)
+    use_ecc = np.zeros((n_steps, n_chains), dtype=bool)
+    if ecc is not None and ecc_cov is not None and ecc_fraction > 0:
+        use_ecc = ~use_de & (rng.random((n_steps, n_chains)) < ecc_fraction)
+        ecc_steps = rng.standard_normal((n_steps, n_chains, ndim)) @ np.linalg.cholesky(ecc_cov).T
+        if mixture is not None:
+            ecc_steps *= rng.choice(scales, size=(n_steps, n_chains, 1), p=probs / probs.sum())
     took = np.zeros((n_steps, n_chains), dtype=bool)
     for i in range(n_steps):
         proposal = x + steps[i]
+        m = use_ecc[i]
+        if m.any():  # a Gaussian step in (e, varpi, the others): follows an arc of constant e
+            proposal[m] = from_eccentricity_coordinates(to_eccentricity_coordinates(x[m], ecc) + ecc_steps[i, m],
+                                                        ecc)
         lp_new, blob_new = _call(log_prob, proposal)
         # Accept with probability min(1, p_new / p_old); NaN counts as rejection.
         take = log_u[i] < lp_new - lp
@@ -308,8 +369,10 @@ def _run(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixtur
         if blobs is not None:
             blob[take] = blob_new[take]
             blobs[:, i] = blob
-    rates = {"gaussian": float(took[~use_de].mean()) if (~use_de).any() else np.nan,
-             "de": float(took[use_de].mean()) if use_de.any() else np.nan}
+    plain = ~use_de & ~use_ecc
+    rates = {"gaussian": float(took[plain].mean()) if plain.any() else np.nan,
+             "de": float(took[use_de].mean()) if use_de.any() else np.nan,
+             "ecc": float(took[use_ecc].mean()) if use_ecc.any() else np.nan}
     return chains, log_probs, accepted, blobs, rates
 
 
@@ -361,6 +424,9 @@ def sample(
     max_readapt=2,
     gate=None,
     blob_derived=None,
+    ecc=None,
+    ecc_fraction=0.0,
+    max_extension=1.0,
 ):
     """Burn in with pilot blocks, then sample with a fixed proposal until converged.
 
@@ -438,6 +504,22 @@ def sample(
         parameters integrated out analytically, which the caller later draws
         from their conditionals) whose R-hat and ESS must meet the targets
         too, like ``derived``; ignored when ``log_prob`` returns no blobs.
+    ecc : (int, int), optional
+        Indices of the eccentricity vector (sqrt(e) cos varpi, sqrt(e) sin varpi),
+        whose prior must be uniform in it (e uniform, varpi uniform).
+    ecc_fraction : float, optional
+        Share of the steps that are eccentricity-coordinate moves
+        (:func:`metropolis_hastings`), once the first pilot block has given
+        their covariance: estimated like the Gaussian one, from the chains
+        mapped to (e, varpi), with its own scale tuned towards
+        ``target_accept``; frozen for production like every proposal.
+    max_extension : float, optional
+        A production run that has not converged at ``max_steps`` goes on, up to
+        ``max_extension * max_steps`` steps, if its chains agree (R-hat below
+        :data:`EXTEND_RHAT`) and its smallest ESS, growing in proportion to the
+        steps, would meet ``ess_target`` within that (:func:`needed_steps`);
+        re-checked at each new limit.  1: stop at ``max_steps``.  Runs far from
+        the targets (multimodal, stuck, very slow) stop at ``max_steps`` as before.
 
     Returns
     -------
@@ -465,11 +547,16 @@ def sample(
     block = max(int(n_burn) // max(int(n_pilot), 1), 50)
     pilot_acc, restarts, n_burned, history = [], 0, 0, []
     archive = None
+    ecc = None if ecc is None or ecc_fraction <= 0 else (int(ecc[0]), int(ecc[1]))
+    base_ecc, scale_ecc = None, 1.0  # eccentricity-coordinate moves start after the first adaptation
+
+    def ecc_cov():
+        return None if base_ecc is None else scale_ecc**2 * base_ecc
 
     def run(n):
         nonlocal x, lp, blob, n_burned
         chains, lps, acc, blobs, rates = _run(log_prob, x, scale**2 * base, n, rng, lp, blob, mixture, archive,
-                                              de_fraction, periodic)
+                                              de_fraction, periodic, ecc, ecc_cov(), ecc_fraction)
         x, lp = chains[:, -1].copy(), lps[:, -1].copy()
         blob = None if blobs is None else blobs[:, -1].copy()
         n_burned += n
@@ -484,11 +571,18 @@ def sample(
         scale *= _scale_factor(rate, target_accept, ndim)
     def adapt(flat, rate):
         """Covariance (and archive) of the proposal from ``flat`` samples."""
-        nonlocal base, archive
+        nonlocal base, archive, base_ecc
         if rate > 0.02:
             emp = np.atleast_2d(np.cov(flat, rowvar=False))
             if np.all(np.isfinite(emp)) and np.all(np.diag(emp) > 0):
                 base = regularise(2.38**2 / ndim * emp, floor)
+            if ecc is not None:  # the same in (e, varpi), varpi about its circular mean
+                u = centre_periodic(to_eccentricity_coordinates(flat, ecc), {ecc[1]: 2.0 * np.pi})
+                emp = np.atleast_2d(np.cov(u, rowvar=False))
+                if np.all(np.isfinite(emp)) and np.all(np.diag(emp) > 0):
+                    f = floor.copy()
+                    f[list(ecc)] = 1e-6
+                    base_ecc = regularise(2.38**2 / ndim * emp, f)
         if de_fraction > 0 and len(flat) >= 2:
             archive = flat[np.linspace(0, len(flat) - 1, min(len(flat), int(archive_size))).astype(int)]
 
@@ -516,6 +610,8 @@ def sample(
         # the Gaussian moves' own acceptance tunes their scale (DE steps scale themselves)
         g_rate = rates["gaussian"] if np.isfinite(rates["gaussian"]) else rate
         scale *= _scale_factor(g_rate, target_accept, ndim)
+        if np.isfinite(rates["ecc"]):
+            scale_ecc *= _scale_factor(rates["ecc"], target_accept, ndim)
     prod_cov = scale**2 * base
 
     # ---- production with a fixed proposal -------------------------------
@@ -524,12 +620,15 @@ def sample(
     # becomes burn-in: the proposal is adapted again on it, then frozen for a new production
     # run (at most ``max_readapt`` times; the steps count towards ``max_steps``).
     parts, lp_parts, blob_parts, acc_total, n_done, n_spent, readapted = [], [], [], np.zeros(n_chains), 0, 0, 0
-    move_acc = {"gaussian": [], "de": []}
+    move_acc = {"gaussian": [], "de": [], "ecc": []}
     n_next = int(n_steps)
+    # a run still short of the targets at max_steps continues (up to max_extension x max_steps)
+    # only while its ESS, growing in proportion to its steps, says it will get there in time
+    limit, hard_limit, extended = int(max_steps), int(max(max_extension, 1.0) * max_steps), False
     while True:
-        n_block = min(n_next, max_steps - n_spent)
+        n_block = min(n_next, limit - n_spent)
         chains, lps, acc, blobs, rates = _run(log_prob, x, prod_cov, n_block, rng, lp, blob, mixture, archive,
-                                              de_fraction, periodic)
+                                              de_fraction, periodic, ecc, ecc_cov(), ecc_fraction)
         for key in move_acc:
             move_acc[key].append(rates[key])
         x, lp = chains[:, -1].copy(), lps[:, -1].copy()
@@ -549,7 +648,7 @@ def sample(
         # diagnosed only for a run that may end here: converged, or at max_steps)
         seen = {}
         failed_ess = None
-        if n_spent < max_steps:
+        if n_spent < limit:
             for key in [j for j in gate] + list(extra):
                 seen[key] = diagnose(centred[:, :, key] if isinstance(key, (int, np.integer)) else extra[key])
                 r, b, t = seen[key]
@@ -567,7 +666,11 @@ def sample(
             worst_ess = min([np.min(bulk[gate], initial=np.inf), np.min(tail[gate], initial=np.inf)]
                             + list(d_ess.values()))
             converged = bool(worst_rhat < rhat_target and worst_ess >= ess_target)
-            if converged or n_spent >= max_steps:
+            if not converged and n_spent >= limit:
+                want = needed_steps(n_done, worst_ess, ess_target, int(n_steps))
+                if worst_rhat < EXTEND_RHAT and n_spent + want <= hard_limit:
+                    limit, extended = n_spent + want, True
+            if converged or n_spent >= limit:
                 break
             failed_ess = worst_ess
         n_next = extension_steps(n_done, failed_ess, ess_target, int(n_steps))
@@ -581,9 +684,11 @@ def sample(
             n_spent += min(block, max_steps - n_spent - n_steps)
             g_rate = rates["gaussian"] if np.isfinite(rates["gaussian"]) else rate
             scale *= _scale_factor(g_rate, target_accept, ndim)
+            if np.isfinite(rates["ecc"]):
+                scale_ecc *= _scale_factor(rates["ecc"], target_accept, ndim)
             prod_cov = scale**2 * base
             parts, lp_parts, blob_parts, acc_total, n_done = [], [], [], np.zeros(n_chains), 0
-            move_acc = {"gaussian": [], "de": []}
+            move_acc = {"gaussian": [], "de": [], "ecc": []}
             n_next = int(n_steps)
     all_rhat = dict(zip([names[k] for k in gate], rhat[gate]), **d_rhat)
     worst = max(all_rhat, key=all_rhat.get)
@@ -594,6 +699,8 @@ def sample(
                    f"ESS min {worst_ess:.0f} (targets {rhat_target}, {ess_target})")
     if readapted:
         message += f"; proposal adapted again {readapted} x on production runs that became burn-in"
+    if extended:
+        message += f"; run beyond max_steps ({max_steps}): its ESS said it would reach the target"
     return SamplerResult(
         chains=all_chains,
         log_prob=np.concatenate(lp_parts, axis=1),
@@ -622,6 +729,23 @@ def sample(
 
 #: Shortest extension of an unconverged production run, as a fraction of ``n_steps``.
 MIN_EXTENSION = 0.2
+
+#: R-hat below which chains that missed the targets at ``max_steps`` count as sampling one mode
+#: (their ESS then predicts the steps still needed; :func:`sample`, ``max_extension``).
+EXTEND_RHAT = 1.05
+
+
+def needed_steps(n_done, ess, ess_target, n_steps):
+    """Steps per chain still needed by a production run of ``n_done`` steps whose smallest ESS is ``ess``.
+
+    ``1.1 n_done ess_target / ess - n_done`` (ESS grows in proportion to the
+    steps), at least :data:`MIN_EXTENSION` x ``n_steps`` (R-hat may be what
+    failed); infinite for a non-positive or undefined ESS.
+    """
+    if not np.isfinite(ess) or ess <= 0:
+        return np.inf
+    want = int(np.ceil(1.1 * n_done * ess_target / ess)) - n_done
+    return max(want, int(np.ceil(MIN_EXTENSION * n_steps)), 1)
 
 
 def extension_steps(n_done, ess, ess_target, n_steps):

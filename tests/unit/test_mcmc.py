@@ -7,7 +7,7 @@ draws from the wrong distribution.
 
 import numpy as np
 import pytest
-from scipy import optimize, stats
+from scipy import optimize, special, stats
 
 from phasemod.fitting import mcmc
 from phasemod.seeding import target_rng
@@ -208,3 +208,91 @@ def test_bad_start_is_an_error():
     with pytest.raises(ValueError, match="zero probability"):
         mcmc.sample(lambda x: np.where(x[:, 0] > 0, 0.0, -np.inf), np.array([[1.0], [-1.0]]), np.eye(1),
                     rng())
+
+
+KAPPA, E_ARC, E_SD = 1.0, 0.5, 0.03
+
+
+def arc(z):
+    """Eccentricity vector (x, y) = sqrt(e) (cos w, sin w) on the unit disc, a third N(0, 1) parameter.
+
+    With ``dx dy = de dw / 2`` the density in (e, w) is that in (x, y): e ~ N(0.5, 0.03) (its truncation
+    at 0 and 1 is negligible), w ~ von Mises(0, kappa = 1): a crescent of nearly constant e, the shape of
+    an eccentric orbit whose periastron the data place poorly.
+    """
+    x, y = z[:, 0], z[:, 1]
+    e = x * x + y * y
+    lp = -0.5 * ((e - E_ARC) / E_SD) ** 2 + KAPPA * np.cos(np.arctan2(y, x)) - 0.5 * z[:, 2] ** 2
+    return np.where(e < 1.0, lp, -np.inf)
+
+
+def arc_run(fraction):
+    r = rng("arc")
+    x0 = np.array([[0.7, 0.0, 0.0], [0.6, 0.3, 0.5], [0.6, -0.3, -0.5], [0.7, 0.1, 0.0]])
+    return mcmc.sample(arc, x0, np.eye(3) * 0.01, r, n_steps=3000, n_burn=2000, max_steps=3000, ecc=(0, 1),
+                       ecc_fraction=fraction)
+
+
+def test_eccentricity_coordinates_round_trip():
+    r = rng("ecc-coords")
+    z = r.uniform(-0.7, 0.7, (50, 3))
+    u = mcmc.to_eccentricity_coordinates(z, (0, 1))
+    np.testing.assert_allclose(u[:, 0], z[:, 0] ** 2 + z[:, 1] ** 2)
+    np.testing.assert_allclose(mcmc.from_eccentricity_coordinates(u, (0, 1)), z, atol=1e-14)
+    np.testing.assert_array_equal(u[:, 2], z[:, 2])
+    assert np.isnan(mcmc.from_eccentricity_coordinates(np.array([[-0.1, 0.3, 0.0]]), (0, 1))[0, :2]).all()
+
+
+def test_eccentricity_moves_sample_an_arc_exactly_and_mix_where_cartesian_steps_crawl():
+    res = arc_run(0.5)
+    assert res.converged, res.message
+    assert 0.15 < res.move_acceptance["ecc"] < 0.5
+    flat = res.flat()
+    e = flat[:, 0] ** 2 + flat[:, 1] ** 2
+    w = np.arctan2(flat[:, 1], flat[:, 0])
+    n = res.ess_min
+    assert abs(e.mean() - E_ARC) < 4 * E_SD / np.sqrt(n)
+    assert e.std() == pytest.approx(E_SD, rel=4 * np.sqrt(0.5 / n))
+    mean_cos = special.i1(KAPPA) / special.i0(KAPPA)  # E cos w of the von Mises distribution
+    assert abs(np.cos(w).mean() - mean_cos) < 4 * 0.7 / np.sqrt(n)
+    assert stats.kstest(w, stats.vonmises(KAPPA).cdf).statistic < 1.63 / np.sqrt(n)  # 1 per cent level
+    assert flat[:, 2].std() == pytest.approx(1.0, rel=4 * np.sqrt(0.5 / n))
+    # the same run with Cartesian steps only has not mixed along the arc
+    plain = arc_run(0.0)
+    assert not plain.converged and plain.ess_bulk[:2].max() < 0.1 * res.ess_bulk[:2].min()
+
+
+def test_a_run_close_to_its_targets_goes_on_past_max_steps():
+    """A correlated Gaussian whose ESS at max_steps is half the target: extended only when allowed."""
+    prec = np.linalg.inv(np.array([[1.0, 0.995], [0.995, 1.0]]))
+
+    def narrow(x):
+        return -0.5 * np.einsum("ij,jk,ik->i", x, prec, x)
+
+    out = {}
+    for factor in (1.0, 3.0):
+        r = rng("extend")
+        out[factor] = mcmc.sample(narrow, r.standard_normal((4, 2)), np.eye(2), r, n_steps=300, n_burn=200,
+                                  n_pilot=1, max_steps=600, ess_target=400, max_readapt=0, max_extension=factor)
+    assert not out[1.0].converged and out[1.0].chains.shape[1] == 600 and out[1.0].ess_min < 400
+    long = out[3.0]
+    assert long.converged and 600 < long.chains.shape[1] <= 1800 and "beyond max_steps" in long.message
+    se = 1.0 / np.sqrt(long.ess_bulk)
+    np.testing.assert_array_less(np.abs(long.flat().mean(axis=0)), 4 * se)
+
+
+def test_a_stuck_run_is_not_extended():
+    def two_modes(x):
+        return np.logaddexp(-0.5 * ((x[:, 0] + 10) / 0.1) ** 2, -0.5 * ((x[:, 0] - 10) / 0.1) ** 2)
+
+    r = rng("stuck")
+    x0 = np.array([[-10.0], [10.0], [-10.0], [10.0]])
+    res = mcmc.sample(two_modes, x0, np.eye(1) * 0.01, r, n_steps=500, n_burn=400, max_steps=1000,
+                      restart_threshold=np.inf, max_extension=3.0)
+    assert not res.converged and res.chains.shape[1] <= 1000
+
+
+def test_needed_steps():
+    assert mcmc.needed_steps(1000, 200.0, 400, 500) == 1200  # 1.1 x 2000 - 1000
+    assert mcmc.needed_steps(1000, 440.0, 400, 500) == 100  # at least a fifth of n_steps (R-hat failed)
+    assert mcmc.needed_steps(1000, 0.0, 400, 500) == np.inf
