@@ -6,7 +6,9 @@ delays against time and phase with the posterior orbit) are the survey's
 own files, embedded in the page (base64), so that each page stands alone in
 the Snakemake report; the corner plot is drawn here from the candidate's
 posterior draws (:mod:`phasemod.population.draws`: its chains where the file
-exists).  A figure that does not exist is named as missing on the page.
+exists).  A figure that does not exist is named as missing on the page.  Inside
+the Snakemake report the link back to the candidate table becomes text naming
+where the report's menu has it (:func:`phasemod.population.html.write_page`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from phasemod.ids import check_target_id
-from phasemod.population.html import image_html, table_html
+from phasemod.population.html import REPORT_MENU, image_html, report_note, table_html, write_page
 from phasemod.survey.catalogue import CANDIDATE_COLUMNS
 
 __all__ = ["CORNER_PARAMETERS", "corner_figure", "find_figures", "candidate_page", "candidate_pages"]
@@ -105,16 +107,13 @@ def candidate_page(row: dict, system: dict, images: dict, path, back: str | None
                                "meaning": CANDIDATE_COLUMNS.get(k, ("", ""))[1]} for k, v in row.items()])
     catalogue["value"] = catalogue["value"].map(lambda v: v if isinstance(v, (int, float, np.number, bool)) else str(v))
     pop = pd.DataFrame([{"column": k, "value": v} for k, v in system.items()])
-    nav = f'<p><a id="back" href="{html.escape(back)}">all candidates</a></p>' if back else ""
+    nav = (f'<p><a id="back" href="{html.escape(back)}" data-menu="{html.escape(REPORT_MENU["candidates"])}">'
+           "all candidates</a></p>" + report_note(f"the candidate table is in the menu under {REPORT_MENU['candidates']}.")
+           if back else "")
     body = (f"{nav}<h2>Figures</h2>{''.join(image_html(p, c) for c, p in images.items())}"
             f"<h2>Population row</h2>{table_html(pop, sortable=False, table_id='population')}"
             f"<h2>Catalogue row (candidates.parquet)</h2>{table_html(catalogue, sortable=False, table_id='catalogue')}")
-    page = (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(target)}</title></head>"
-            f"<body style=\"font-family:sans-serif;font-size:13px\"><h1>{html.escape(target)}</h1>{body}</body></html>")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(page)
-    return path
+    return write_page(path, target, body)
 
 
 def candidate_pages(candidates: pd.DataFrame, systems: pd.DataFrame, draws: pd.DataFrame, folder,

@@ -3,19 +3,52 @@
 Both are single self-contained files (no external script or style sheet), so
 they open from the report's zip or from the results folder alike; every value
 is escaped.
+
+Inside the Snakemake report (``snakemake --report report.html``) every page is
+an item of its own, shown in a frame from a ``data:`` URL, where a relative
+link leads nowhere (the browser blocks it).  There a page turns its links to
+the other pages into plain text and says where the report's menu has them
+(:data:`REPORT_MENU`, the categories of rules/population.smk); in the results
+folder the links work as links.  Chromium shows no ``data:`` page longer than
+:data:`DATA_URL_LIMIT` characters (a blank frame): :func:`write_page` logs a
+warning for a page that would not show.
 """
 
 from __future__ import annotations
 
 import base64
 import html
+import logging
 from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["table_html", "image_html", "summary_page", "candidates_page"]
+__all__ = ["REPORT_MENU", "DATA_URL_LIMIT", "table_html", "image_html", "report_note", "write_page",
+           "summary_page", "candidates_page"]
+
+#: Where the Snakemake report's menu has each page (Results, then the category given in rules/population.smk).
+REPORT_MENU = {"summary": "Results \u2192 Survey summary \u2192 summary.html",
+               "candidates": "Results \u2192 Survey summary \u2192 candidates.html",
+               "candidate": "Results \u2192 Candidates \u2192 {}.html"}
+#: Longest URL Chromium navigates to (2 MiB, its url::kMaxURLChars): a longer data: page is blocked, a blank frame.
+DATA_URL_LIMIT = 2 * 1024 * 1024
+#: Prefix of the report's data URI of an HTML item (snakemake.report.common.data_uri_from_file) with its file name.
+_DATA_URI_PREFIX = len("data:text/html;charset=utf8;filename=;base64,")
+# In the report (a data: URL) a relative link is blocked: show its text, and the menu path as its tooltip and note.
+_REPORT_SCRIPT = """<script>
+if (location.protocol === 'data:') {
+  document.querySelectorAll('a[data-menu]').forEach(function (a) {
+    var s = document.createElement('span');
+    s.className = 'menu-link';
+    s.textContent = a.textContent;
+    s.title = 'in the report menu: ' + a.dataset.menu;
+    a.replaceWith(s);
+  });
+  document.querySelectorAll('.report-note').forEach(function (n) { n.hidden = false; });
+}
+</script>"""
 
 _SORT_SCRIPT = """<script>
 document.querySelectorAll('table.sortable th').forEach(function (th, col) {
@@ -61,13 +94,15 @@ def image_html(path, alt: str) -> str:
            f"<figcaption>{html.escape(alt)}</figcaption></figure>"
 
 
-def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "", links: dict | None = None) -> str:
+def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "", links: dict | None = None,
+               menu: dict | None = None) -> str:
     """One HTML table of ``frame`` (numbers to 4 significant digits, sortable by clicking a header).
 
     ``links``: ``{column: href template}`` (``{}`` is the cell's text, URL-quoted): that column's
-    cells link there.
+    cells link there.  ``menu``: ``{column: template}`` (``{}`` is the cell's text) of where the
+    report's menu has the linked page (:data:`REPORT_MENU`), shown instead of the link in the report.
     """
-    links = links or {}
+    links, menu = links or {}, menu or {}
     cls = ' class="sortable"' if sortable else ""
     ident = f' id="{html.escape(table_id)}"' if table_id else ""
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
@@ -78,15 +113,44 @@ def table_html(frame: pd.DataFrame, sortable: bool = True, table_id: str = "", l
             key, text = _cell(v)
             shown = html.escape(text)
             if column in links and text:
-                shown = f'<a href="{html.escape(links[column].format(quote(text)))}">{shown}</a>'
+                where = f' data-menu="{html.escape(menu[column].format(text))}"' if column in menu else ""
+                shown = f'<a href="{html.escape(links[column].format(quote(text)))}"{where}>{shown}</a>'
             cells.append(f'<td data-v="{html.escape(key)}">{shown}</td>')
         rows.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table{cls}{ident}><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
 
-def _page(title: str, body: str) -> str:
-    return (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>{_STYLE}</head>"
-            f"<body><h1>{html.escape(title)}</h1>{body}{_SORT_SCRIPT}</body></html>")
+def report_note(text: str) -> str:
+    """A paragraph shown only inside the Snakemake report (hidden in the results folder), e.g. where its menu has a page."""
+    return f'<p class="report-note" hidden><i>In this report: {html.escape(text)}</i></p>'
+
+
+def write_page(path, title: str, body: str) -> Path:
+    """Write one self-contained page (title, body, the sort and report scripts); warn if the report could not show it.
+
+    Parameters
+    ----------
+    path : path
+        Output HTML (its folder is created).
+    title : str
+        Page title, also its heading.
+    body : str
+        HTML of the body.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    page = (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>{_STYLE}</head>"
+            f"<body><h1>{html.escape(title)}</h1>{body}{_SORT_SCRIPT}{_REPORT_SCRIPT}</body></html>").encode("utf-8")
+    path = Path(path)
+    uri_chars = _DATA_URI_PREFIX + len(path.name) + 4 * ((len(page) + 2) // 3)
+    if uri_chars > DATA_URL_LIMIT:
+        logging.warning("%s: %d characters as the report's data: URL, over Chromium's %d: the report will show it as "
+                        "a blank frame (open it from the results folder)", path, uri_chars, DATA_URL_LIMIT)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(page)
+    return path
 
 
 def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_mass: pd.DataFrame, path,
@@ -138,14 +202,14 @@ def summary_page(summary: pd.DataFrame, fraction_period: pd.DataFrame, fraction_
         "<h2>Numbers</h2>", table_html(summary, sortable=False, table_id="summary"),
     ]
     if candidates_href:
-        body.insert(2, f'<p><a id="candidates_link" href="{html.escape(candidates_href)}">The candidate table</a> '
-                       "(one page per candidate from there).</p>")
+        body.insert(2, f'<p><a id="candidates_link" href="{html.escape(candidates_href)}" '
+                       f'data-menu="{html.escape(REPORT_MENU["candidates"])}">The candidate table</a> '
+                       "(one page per candidate from there).</p>"
+                       + report_note(f"the candidate table is in the menu under {REPORT_MENU['candidates']}, each "
+                                     f"candidate's page under {REPORT_MENU['candidate'].format('{target}')}."))
     if figures:
         body += ["<h2>Figures</h2>", *(image_html(p, caption) for caption, p in figures.items())]
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(_page("phasemod survey summary", "".join(body)))
-    return path
+    return write_page(path, "phasemod survey summary", "".join(body))
 
 
 #: Columns of the candidate table page, in order.
@@ -160,10 +224,10 @@ def candidates_page(systems: pd.DataFrame, path, page_href: str | None = None) -
     ``page_href``: template of the link from a target to its own page (e.g. ``"candidates/{}.html"``).
     """
     frame = systems.reindex(columns=list(CANDIDATE_PAGE_COLUMNS))
+    note = report_note(f"each candidate's page is in the menu under {REPORT_MENU['candidate'].format('{target}')}.") \
+        if page_href else ""
     body = (f"<p>{len(frame)} candidates; click a header to sort. Orbits: posterior medians and 68 per cent "
-            "points; m2 and q over isotropic inclinations (q measured for PB2).</p>"
-            + table_html(frame, table_id="candidates", links={"target": page_href} if page_href else None))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(_page("phasemod candidates", body))
-    return path
+            "points; m2 and q over isotropic inclinations (q measured for PB2).</p>" + note
+            + table_html(frame, table_id="candidates", links={"target": page_href} if page_href else None,
+                         menu={"target": REPORT_MENU["candidate"]}))
+    return write_page(path, "phasemod candidates", body)
