@@ -331,8 +331,9 @@ def tess_delays_against_kepler(time, flux, sector, modes, kepler_delays, info, t
     :func:`~phasemod.timedelays.hound.target_time_delays` gave for the Kepler points.
     ``other_picks``: the picks not measured in TESS are fitted in its segments (strong
     unresolved partners, :func:`~phasemod.timedelays.adaptive.fitted_partners`, and used modes
-    not kept for TESS) or subtracted visit by visit (:func:`tess_light`); the orbit's sidelobes
-    stay.  ``per_mode_zero_points``: the modes' TESS delays get zero points of their own where
+    not kept for TESS), tied to their mode (picks a segment does not resolve from it:
+    :func:`tied_time_delays`) or subtracted visit by visit (:func:`tess_light`); the orbit's
+    sidelobes stay.  ``per_mode_zero_points``: the modes' TESS delays get zero points of their own where
     they need them (:func:`phasemod.timedelays.zero_points.mode_zero_points`; the table is
     ``info["mode_zero_points"]``, the modes table's ``tess_offset``, ``tess_offset_err`` [s] and
     ``tess_offset_free``).  Returns as :func:`joint_time_delays`.
@@ -450,8 +451,10 @@ def _other_picks(modes, used, kept, measured, tt, ft, tk, fk, td, seg):
     rest of the unused picks.  The orbit's sidelobes
     (:func:`~phasemod.timedelays.hound.partners_and_sidelobes`) stay.
     """
+    # positions, not labels: a survey batch's modes keep the index of the batch's table
+    rows = modes.index.get_indexer(used["index"].to_numpy())
+    modes = modes.reset_index(drop=True)
     n = len(modes)
-    rows = used["index"].to_numpy()
     is_used = np.zeros(n, bool)
     is_used[rows] = True
     span = float(tk.max() - tk.min()) if tk.size > 1 else 1.0

@@ -14,9 +14,12 @@ import pytest
 from scipy import stats
 
 from phasemod import fitting
+from phasemod.config import settings
 from phasemod.constants import DAY
+from phasemod.photometry.filtering import highpass_lightcurve
 from phasemod.simulate.tess import simulate_tess_star
-from phasemod.timedelays.joint import joint_time_delays
+from phasemod.timedelays.hound import find_modes, target_time_delays
+from phasemod.timedelays.joint import joint_time_delays, tess_delays_against_kepler
 from phasemod.timedelays.zero_points import mode_zero_points
 
 ORBIT = dict(porb=3000.0, asini=300.0, e=0.2, varpi=1.0, phi_p=0.3)
@@ -131,6 +134,21 @@ def test_a_single_stars_joint_tess_delays_scatter_as_their_errors_say(kind):
     # large, the mode beside the neighbour beating)
     old, _, _ = joint_time_delays(single["time"], single["flux"], single["sector"], other_picks=False)
     assert _tess_chi2(old)[0] / dof > 3.0
+
+
+def test_the_survey_stage_gives_the_same_joint_delays_with_a_batch_index():
+    """In the survey a star's modes keep their rows' index in the batch's table (not 0..n-1)."""
+    single = _single(*SINGLES["neighbour"][:2])
+    direct, _, _ = joint_time_delays(single["time"], single["flux"], single["sector"])
+    cfg = settings(None)
+    f, td = cfg["filter"], cfg["timedelays"]
+    t, sector = single["time"].to_numpy(), single["sector"].to_numpy()
+    hp = highpass_lightcurve(t, single["flux"].to_numpy(), f["cutoff"], f["width"], f["n_protect"])
+    k = sector < 0
+    modes = find_modes(t[k], hp[k], cfg["frequencies"], td["segment_length"], td["min_orbital_period"])
+    kdelays, info = target_time_delays(t[k], hp[k], modes, td)
+    batch, _, _ = tess_delays_against_kepler(t, hp, sector, modes.set_axis(modes.index + 24), kdelays, info, td)
+    pd.testing.assert_frame_equal(batch, direct)
 
 
 def test_no_per_mode_zero_point_where_the_frequencies_hold_across_the_gap():
