@@ -42,6 +42,17 @@ __all__ = ["ModeSeries", "mode_series", "modulation_at", "combination_beat_modes
 
 #: False-alarm probability of the pooled amplitude modulation of a beating triple's modes.
 _TRIPLE_ALPHA = 1.0e-3
+#: Largest light travel time across the spacecraft's orbit [s]: 1 au / c times the cosine of the
+#: lowest ecliptic latitude of Kepler's field (~53 deg); 1 au / c for any other cadence.
+_BARYCENTRIC_AMPLITUDE_KEPLER = 300.0
+_BARYCENTRIC_AMPLITUDE_ANY = 499.0
+
+
+def _spacecraft_orbit(cadence: float | None) -> tuple:
+    """(orbital period [d], largest barycentric light travel time [s]) of the spacecraft that samples at ``cadence``."""
+    if cadence and abs(cadence / KEPLER_LC_CADENCE - 1.0) < 0.01:
+        return KEPLER_ORBITAL_PERIOD, _BARYCENTRIC_AMPLITUDE_KEPLER
+    return 365.25, _BARYCENTRIC_AMPLITUDE_ANY
 
 
 def _sinusoid_fit(t, y, sigma, frequency):
@@ -104,7 +115,7 @@ def mode_series(delays: pd.DataFrame) -> ModeSeries:
 
 
 def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float = 10.0,
-                  series: ModeSeries | None = None) -> pd.DataFrame:
+                  series: ModeSeries | None = None, comb: float | None = None) -> pd.DataFrame:
     """Each mode's phase and amplitude modulation at ``frequency`` [c/d].
 
     Parameters
@@ -123,6 +134,12 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
     series : ModeSeries, optional
         :func:`mode_series` of ``delays``, when it was taken out already
         (several frequencies of one table).
+    comb : float, optional
+        Spacing [c/d] of lines about ``frequency`` that belong to the same
+        signal (the barycentric sidelobes of a reflected combination's beat,
+        ``1 / P_orbit`` apart): within 1 / span of any of them the spectrum
+        is left out of the noise, and the window is twice as wide, so that
+        a beat spread over its sidelobes is not its own noise.
 
     Returns
     -------
@@ -144,8 +161,13 @@ def modulation_at(delays: pd.DataFrame, frequency: float, window_cycles: float =
     rows = []
     for name, nu, t, phase, phase_err, w, rel, span in series.modes:
         cp, cov_p = _sinusoid_fit(t, phase, phase_err, frequency)
-        offsets = np.arange(-window_cycles, window_cycles + 0.1, 0.5) / span
-        near = frequency + offsets[(np.abs(offsets) >= 2.0 / span) & (frequency + offsets > 0.5 / span)]
+        half = window_cycles * (2.0 if comb else 1.0)
+        offsets = np.arange(-half, half + 0.1, 0.5) / span
+        keep = (np.abs(offsets) >= 2.0 / span) & (frequency + offsets > 0.5 / span)
+        if comb:
+            lines = comb * np.arange(1, int(half / (span * comb)) + 2)
+            keep &= np.min(np.abs(np.abs(offsets)[:, None] - lines[None, :]), axis=1) >= 1.0 / span
+        near = frequency + offsets[keep]
         amps = spectrum.amplitude_at(t, rel, np.concatenate([[frequency], near]), weights=w)  # one direct sum
         am = float(amps[0])
         noise = float(np.mean(amps[1:])) if near.size else np.nan
@@ -169,8 +191,13 @@ def combination_beat_modes(freqs, frequency: float, tolerance: float, cadence: f
     ``tolerance`` [c/d] of ``frequency`` beats there.  For ``k != 0`` the
     reflection is sampled at barycentric time stamps whose rate follows the
     spacecraft around the Sun, so its beat is phase modulated with the
-    spacecraft's orbit and ``delta +- 1 / P_orbit`` match as well (Kepler:
-    372.5 d; a year otherwise).
+    spacecraft's orbit, with index ``beta = 2 pi k A / cadence`` for a light
+    travel time ``A`` across that orbit (Kepler: up to ~300 s, so ``beta``
+    = 1.1 at ``k = 1`` and 2.1 at ``k = 2``), and ``delta + n / P_orbit``
+    match as well for ``|n| <= beta + 1`` (Carson's rule: the sidelobes
+    that hold the power; Kepler: 372.5 d, a year otherwise).  A triple
+    summing near twice the Kepler sampling frequency beats as strongly at
+    ``delta - 2 / P_orbit`` as at ``delta``.
 
     Returns
     -------
@@ -182,7 +209,7 @@ def combination_beat_modes(freqs, frequency: float, tolerance: float, cadence: f
     if n < 2:
         return []
     fs = 1.0 / cadence if cadence else np.inf
-    year = KEPLER_ORBITAL_PERIOD if cadence and abs(cadence / KEPLER_LC_CADENCE - 1.0) < 0.01 else 365.25
+    year, light_time = _spacecraft_orbit(cadence)
     i, j, k = (x.ravel() for x in np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij"))
     keep = (i <= j) & (j <= k) & ~((i == j) & (j == k))
     i, j, k = i[keep], j[keep], k[keep]
@@ -193,8 +220,12 @@ def combination_beat_modes(freqs, frequency: float, tolerance: float, cadence: f
             order = np.round(value / fs) if np.isfinite(fs) else np.zeros_like(value)
             delta = np.abs(value - fs * order) if np.isfinite(fs) else np.abs(value)
             hit = np.abs(delta - frequency) < tolerance
-            for side in (-1.0, 1.0):
-                hit |= (order != 0) & (np.abs(delta + side / year - frequency) < tolerance)
+            # sidelobes of the barycentric phase modulation (Carson's rule), none for k = 0
+            n_side = np.where(order != 0, np.floor(2.0 * np.pi * np.abs(order) * fs * light_time / DAY) + 1.0, 0.0) \
+                if np.isfinite(fs) else np.zeros_like(value)
+            for n in range(1, int(n_side.max(initial=0.0)) + 1):
+                for side in (-1.0, 1.0):
+                    hit |= (n <= n_side) & (np.abs(delta + side * n / year - frequency) < tolerance)
             for a, b, c in zip(i[hit], j[hit], k[hit]):
                 triple = tuple(sorted({int(a), int(b), int(c)}))
                 if triple not in found:
@@ -236,7 +267,8 @@ def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4
     (:func:`combination_beat_modes`, within 1.5 / span, at the sampling
     frequency of :func:`cadence_of`) are beat-like together when their
     amplitude modulation, pooled, is significant (``sum (pi / 4) am_snr^2``,
-    Gamma-distributed for noise, at FAP < 1e-3) and as large as a beat's
+    Gamma-distributed for noise, at FAP < 1e-3; the noise taken without the
+    barycentric sidelobes of the beat, ``modulation_at(comb=...)``) and as large as a beat's
     (``sum w am^2 / sum w pm^2 >= am_ratio_min^2``): a weak combination
     beats with three strong modes whose amplitude swings may each be lost in
     the noise.
@@ -260,9 +292,13 @@ def beat_signature(delays: pd.DataFrame, frequency: float, am_snr_min: float = 4
     triples = combination_beat_modes(table["nu"].to_numpy(), frequency, 1.5 / span, series.cadence) if span > 0 else []
     in_triple = np.zeros(len(table), bool)
     w = 1.0 / table["pm_err"].to_numpy() ** 2
+    if triples:
+        # a reflected combination's beat lies at every barycentric sidelobe: none of them is noise
+        am_snr = modulation_at(delays, frequency, series=series, comb=1.0 / _spacecraft_orbit(series.cadence)[0])
+        am_snr = am_snr["am_snr"].to_numpy()
     for triple in triples:
         rows = list(triple)
-        pooled = float(np.sum(0.25 * np.pi * np.nan_to_num(table["am_snr"].to_numpy()[rows]) ** 2))
+        pooled = float(np.sum(0.25 * np.pi * np.nan_to_num(am_snr[rows]) ** 2))
         am2 = np.sum(w[rows] * table["am"].to_numpy()[rows] ** 2)
         pm2 = np.sum(w[rows] * table["pm"].to_numpy()[rows] ** 2)
         if stats.gamma.sf(pooled, len(rows)) < _TRIPLE_ALPHA and am2 >= am_ratio_min**2 * pm2:

@@ -13,6 +13,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 from conftest import load_magnitude_lightcurve, published_modes
 
 from phasemod import detection, orbit, timedelays
@@ -158,7 +159,8 @@ def test_binary_with_a_beat_in_one_mode_is_found_at_its_period():
         row = detection.classify(d)
         found += row["status"] == "binary" and abs(row["peak_period"] / 173.0 - 1) < 0.05
     # 4 s against mean errors of ~2 s: S/N ~5-7 against the median noise, ~15 % lower against the
-    # star's own orbit-free noise (detect.null_noise), which the beat's leakage raises a little
+    # star's own orbit-free noise (detect.null_noise), which the beat's leakage raises a little.
+    # Measured 2026-12-24: 8 at null_fap 1e-2 (10 of 10 without the beat), 7 at 3e-3, 5 at 1e-3.
     assert found >= 8, found
 
 
@@ -330,3 +332,125 @@ def test_running_median_is_numpy_nanmedian_of_the_windows_bit_for_bit():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
             want = np.nanmedian(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=1)
         assert np.array_equal(running_median(v, half), want, equal_nan=True), (size, half, holes)
+
+
+# --- Combination beats of modes summing near a multiple of the sampling frequency, at barycentric times ---
+# Kepler's time stamps are barycentric: the spacecraft's orbit (372.5 d) moves them by up to ~300 s, which
+# phase modulates a reflected combination (order k of the sampling frequency) with index 2 pi k fs A ~ 1.4
+# at k = 2 and A = 200 s; its beat with the third mode then has sidelobes at n / 372.5 d as strong as the
+# centre (J_1(1.4) ~ J_0(1.4)) and at n = 2 still 0.4 of it.  The three strongest modes of the calibration
+# single cal00770 (seed 2026), summing to 2 fs + 0.0458 c/d, were called a 24.7-d binary at S/N 8.5
+# (null FAP 6e-8): the beat's n = -2 sidelobe, which the triple test did not match.
+from phasemod.constants import DAY, KEPLER_LC_CADENCE, KEPLER_ORBITAL_PERIOD  # noqa: E402
+
+FS = 1.0 / KEPLER_LC_CADENCE
+TRIPLE_2FS = [(34.527242, 2.98, 1.27), (30.513190, 2.72, -0.42), (32.883366, 2.53, 0.22)]  # nu, mmag, rad
+OTHER_MODES = [(37.574974, 2.10, -1.44), (19.811607, 1.30, 2.00), (13.708449, 1.26, 1.99),
+               (22.777730, 1.07, -1.32), (24.789217, 0.74, 2.91)]
+DELTA_2FS = sum(nu for nu, _, _ in TRIPLE_2FS) - 2 * FS  # 0.0458 c/d
+
+
+def barycentric_times(span=1400.0, light_time=200.0):
+    """Kepler long-cadence stamps [d] (uniform on the spacecraft) moved to the barycentre by a 372.5-d orbit."""
+    t = np.arange(0.0, span, KEPLER_LC_CADENCE)
+    t = t[(t % 93.0) > 1.5]
+    return t + light_time / DAY * np.sin(2 * np.pi * t / KEPLER_ORBITAL_PERIOD)
+
+
+def combination_star(t, rng, coupling=0.0, tau=None, noise=0.25):
+    """Delays (noise model applied) of the triple and five other modes; combinations of the triple at ``coupling`` / mmag."""
+    modes = TRIPLE_2FS + OTHER_MODES
+    combos = [(modes[a][0] + modes[b][0], coupling * modes[a][1] * modes[b][1], modes[a][2] + modes[b][2])
+              for a, b in ((0, 1), (0, 2), (1, 2))] if coupling else []
+    shift = 0.0 if tau is None else tau / DAY
+    flux = sum(a * np.cos(2 * np.pi * nu * (t - shift) + p) for nu, a, p in modes + combos)
+    flux = flux + noise * rng.standard_normal(t.size)
+    delays = timedelays.measure_time_delays(t, flux, [m[0] for m in modes], segment_length=SEG, t_ref=0.0)
+    return timedelays.apply_noise_model(delays)
+
+
+def test_reflected_combinations_match_every_barycentric_sidelobe_that_holds_power():
+    freqs = [nu for nu, _, _ in TRIPLE_2FS] + [37.574974]
+    tol = 1.5 / 1400.0
+    for n in (-2, -1, 0, 1, 2):  # Carson's rule at k = 2 (index up to 2.1 for 300 s): |n| <= 3
+        f = DELTA_2FS + n / KEPLER_ORBITAL_PERIOD
+        assert (0, 1, 2) in timedelays.combination_beat_modes(freqs, f, tol, KEPLER_LC_CADENCE), n
+    # far beyond the sidelobes, and without sampling (k = 0 has no barycentric modulation): nothing
+    assert timedelays.combination_beat_modes(freqs, DELTA_2FS + 6 / KEPLER_ORBITAL_PERIOD, tol, KEPLER_LC_CADENCE) == []
+    resonant = [10.0, 12.5, 22.55]  # nu_c - nu_a - nu_b = 0.05 c/d
+    assert timedelays.combination_beat_modes(resonant, 0.05 + 2 / KEPLER_ORBITAL_PERIOD, 1e-3, None) == []
+
+
+def test_a_combination_beat_at_its_second_barycentric_sidelobe_is_not_an_orbit():
+    t = barycentric_times()
+    f = DELTA_2FS - 2 / KEPLER_ORBITAL_PERIOD  # P = 24.7 d
+    for seed in (0, 1):
+        delays = combination_star(t, np.random.default_rng(seed), coupling=0.01)
+        # the beat test alone (no null FAP): before, a binary at 24.7 d with S/N 5.6-7.1
+        row = detection.classify(delays, {"null_fap": 0.0})
+        assert row["status"] == "not_detected", (seed, row["reason"])
+        assert timedelays.beat_signature(delays, f)["fraction"] > 0.5
+        # an orbit at that very period, in the same star without combinations, stays a binary
+        orbit_delays = combination_star(t, np.random.default_rng(seed), tau=3.0 * np.sin(2 * np.pi * f * t))
+        row = detection.classify(orbit_delays)
+        assert row["status"] == "binary" and row["peak_period"] == pytest.approx(1 / f, rel=0.02), row["reason"]
+        assert timedelays.beat_signature(orbit_delays, f)["fraction"] < 0.5
+
+
+def test_amplitude_noise_of_a_beat_leaves_out_its_own_barycentric_sidelobes():
+    # one mode and three weak neighbours at nu - delta + n / 372.5 (n = -1, 0, 1): a beat spread over its
+    # sidelobes; its amplitude modulation at the n = -1 line measured against the spectrum around it
+    rng = np.random.default_rng(3)
+    t = barycentric_times()
+    nu, delta, year = 15.0, 0.025, KEPLER_ORBITAL_PERIOD
+    lines = [(nu, 1.5, 0.0)] + [(nu - delta + n / year, r, 1.0 + n) for n, r in ((-1, 0.01), (0, 0.03), (1, 0.01))]
+    flux = sum(a * np.cos(2 * np.pi * f * t + p) for f, a, p in lines) + 0.03 * rng.standard_normal(t.size)
+    delays = timedelays.measure_time_delays(t, flux, [nu], segment_length=SEG, t_ref=0.0)
+    f = delta + 1 / year  # the beat of the n = -1 neighbour
+    plain = timedelays.modulation_at(delays, f)["am_snr"].iloc[0]
+    comb = timedelays.modulation_at(delays, f, comb=1 / year)["am_snr"].iloc[0]
+    # the centre line (3x stronger) sits 3.9 resolution elements away, inside the plain noise window
+    assert comb > 1.5 * plain and comb > 4.0, (plain, comb)
+
+
+def ou_delays(rng, t, rms, tau_c):
+    """Ornstein-Uhlenbeck phase wander [s] of stationary rms ``rms`` [s] and correlation time ``tau_c`` [d]."""
+    x = np.empty(t.size)
+    x[0] = rms * rng.standard_normal()
+    rho = np.exp(-np.diff(t) / tau_c)
+    kicks = rms * np.sqrt(1 - rho**2) * rng.standard_normal(t.size - 1)
+    for i in range(1, t.size):
+        x[i] = rho[i - 1] * x[i - 1] + kicks[i - 1]
+    return x
+
+
+def test_single_star_rate_at_the_default_null_fap_is_within_a_binomial_bound_of_it():
+    # A seeded small calibration of single stars whose delays are not white: eight modes with formal
+    # errors off by 0.5-1.5x, three wandering on their own (OU, rms 2-8 s, 30-200 d), one with a beat of
+    # an unresolved partner (10 s at 0.002-0.1 c/d).  The default threshold is a false-alarm probability
+    # against the star's own orbit-free curves: the singles flagged must not exceed it beyond chance
+    # (binomial, 99.9 %), and nor may the FAPs below 0.02 (the tail that sets the rate).
+    cfg = defaults()["detect"]
+    rng = np.random.default_rng(2026)
+    n, flagged, faps = 150, 0, []
+    t = 55000 + SEG * np.arange(147) + 5.0
+    for _ in range(n):
+        formal = np.geomspace(2.0, 10.0, 8) * np.exp(0.2 * rng.standard_normal(8))
+        tau = [s * rng.uniform(0.5, 1.5) * rng.standard_normal(t.size) for s in formal]
+        for j in rng.choice(8, 3, replace=False):
+            tau[j] = tau[j] + ou_delays(rng, t, rng.uniform(2.0, 8.0), rng.uniform(30.0, 200.0))
+        j = rng.integers(8)
+        tau[j] = tau[j] + 10.0 * np.sin(2 * np.pi * rng.uniform(0.002, 0.1) * t + rng.uniform(0, 2 * np.pi))
+        frames = [pd.DataFrame({"mode": str(k), "time": t, "tau": tau[k], "tau_err": formal[k]}) for k in range(8)]
+        mean, mean_err = timedelays.weighted_mean_delay(np.array(tau), np.array([np.full(t.size, s) for s in formal]),
+                                                        axis=0)
+        frames.append(pd.DataFrame({"mode": "mean", "time": t, "tau": mean, "tau_err": mean_err}))
+        d = pd.concat(frames, ignore_index=True)
+        d.attrs["segment_length"] = SEG
+        row = detection.classify(timedelays.apply_noise_model(d))
+        flagged += row["status"] != "not_detected"
+        faps.append(row["fap_null"])
+    faps = np.asarray(faps, dtype=float)
+    assert np.isfinite(faps).all()
+    assert flagged <= stats.binom.ppf(0.999, n, cfg["null_fap"]), flagged
+    assert np.sum(faps < 0.02) <= stats.binom.ppf(0.999, n, 0.02), np.sort(faps)[:10]
