@@ -8,15 +8,23 @@ delays on a sampling and counts how often the search of
 alarm rate *of the detection statistic*; the false alarms of a whole survey
 against its simulated truth are scored by
 :func:`phasemod.validation.summaries.single_star_false_alarms`.
+:func:`near_limit_asini` sizes an injected orbit to a chosen S/N on a real
+(or simulated) star's own delays, for a calibration population of binaries
+near the detection limit.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from phasemod.detection.search import DelaySearch
+from phasemod.detection.classification import classify, spurious_list
+from phasemod.detection.config import DetectConfig
+from phasemod.detection.limits import asini_limits
+from phasemod.detection.search import DelaySearch, mean_delays, segment_length_of
 
-__all__ = ["simulated_sampling", "simulated_false_alarm_rate"]
+__all__ = ["simulated_sampling", "simulated_false_alarm_rate", "near_limit_asini"]
 
 
 def simulated_sampling(rng, span=1470.0, segment_length=10.0, missing=0.03, err=2.0, err_scatter=0.3):
@@ -101,3 +109,51 @@ def simulated_false_alarm_rate(
         "snr": np.concatenate(snr),
         "curvature_fap": np.concatenate(cfap),
     }
+
+
+def near_limit_asini(delays, porb, snr, config=None, detection=None, segment_length=None, n_phase=16) -> np.ndarray:
+    """The a1 sin i / c [s] of circular orbits whose time-delay peak has S/N ``snr`` on this star.
+
+    The amplitude at which the median circular orbit (over orbital phase)
+    reaches ``snr`` times the noise of the star's own time-delay spectrum,
+    with the segment smearing and the search's sampling of the star's
+    delays (:func:`phasemod.detection.limits.asini_limits` at a threshold of
+    ``snr``).  It is the detection limit scaled to another S/N: drawing
+    ``snr`` from 4-10 puts a calibration binary near the limit by
+    construction, whatever the star's noise.
+
+    Parameters
+    ----------
+    delays : pandas.DataFrame
+        The star's time-delay table without an orbit (effective errors in ``tau_err``).
+    porb : array_like
+        Orbital periods [d].
+    snr : float or array_like
+        Wanted S/N of the peak (one per period, or one for all); must exceed sqrt(2/pi).
+    config : DetectConfig or dict, optional
+        Detection settings (the search's frequency grid).
+    detection : dict, optional
+        The star's :func:`~phasemod.detection.classification.classify` row (its noise level and
+        prewhitened frequencies); computed if not given.
+    segment_length : float, optional
+        Delta t [d]; from the table if not given.
+    n_phase : int
+        Orbital phases per period.
+
+    Returns
+    -------
+    numpy.ndarray
+        a1 sin i / c [s] per period; ``inf`` where the orbit leaves no trace (P = Delta t).
+    """
+    cfg = DetectConfig.from_any(config)
+    porb = np.atleast_1d(np.asarray(porb, dtype=float))
+    snr = np.broadcast_to(np.asarray(snr, dtype=float), porb.shape)
+    if detection is None:
+        detection = classify(delays, cfg, segment_length=segment_length)
+    t, _, e = mean_delays(delays)
+    seg = float(segment_length) if segment_length is not None else segment_length_of(delays)
+    out = np.empty(porb.size)
+    for i, (p, x) in enumerate(zip(porb, snr)):
+        search = DelaySearch(t, e, seg, replace(cfg, snr_threshold=float(x)), prewhiten=spurious_list(detection))
+        out[i] = asini_limits(search, float(detection["noise"]), 1.0, [p], n_phase)["asini_limit_peak"][0]
+    return out

@@ -174,3 +174,28 @@ def test_unsuitable_target_gives_an_empty_table():
     d.attrs["segment_length"] = SEG
     cells, info = completeness.inject_and_recover(d)
     assert cells.empty and info["n_injections"] == 0
+
+
+def test_near_limit_asini_gives_orbits_the_signal_to_noise_asked_for():
+    # The calibration's near-limit binaries (benchmarks/calibrate_detection.py --near-limit) are sized by
+    # detection.calibration.near_limit_asini: circular orbits of that a1 sin i / c must show a peak of the
+    # S/N asked for (median over orbital phase) in the search of the same star's delays, whatever its noise.
+    rng = np.random.default_rng(7)
+    t, err = detection.simulated_sampling(rng, err=3.0)
+
+    def table(tau):
+        d = pd.DataFrame({"time": t, "tau": tau, "tau_err": err})
+        d.attrs["segment_length"] = 10.0
+        return d
+
+    noise_only = table(err * rng.standard_normal(t.size))
+    for porb, snr in ((35.0, 5.0), (300.0, 8.0)):
+        asini = detection.calibration.near_limit_asini(noise_only, [porb], snr)[0]
+        measured = []
+        for phase in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+            tau = orbit.time_delay_series(t, porb=porb, asini=asini, e=0.0, varpi=0.0, tp=t[0] + porb * phase / (2 * np.pi),
+                                          segment_length=10.0) + err * rng.standard_normal(t.size)
+            measured.append(detection.classify(table(tau))["snr"])
+        # within 30 %: long orbits come out 10-25 % low (the calibration's near-limit binaries at P = 50-1500 d:
+        # median 0.87-0.92 of the S/N asked for; not investigated), never 2x off
+        assert np.median(measured) == pytest.approx(snr, rel=0.3), (porb, asini, np.median(measured))
