@@ -437,10 +437,11 @@ properties:
           own orbit-free curves (each mode's deviation from the other modes, with every mode's response to
           the common signal fitted at once, combined with random signs: the star's red noise, beats and
           leakage, without the orbit) is below this; 0 switches the test off.  Calibrated on 1035
-          realistic simulated single stars and 60 binaries (docs/detection.md, 2026-12-24): singles flagged
-          7 at 1e-2, 4 at 1e-3, 3 (0.29 per cent) at 3e-4, binaries found 53, 51, 48; but a 4-s orbit at
-          S/N 5-7 is found 8+ times in 10 at 1e-2, 5 at 1e-3, 4 at 3e-4, so the default stays 1e-2.  The
-          real KIC 9651065 has 3e-10.
+          realistic simulated single stars, 60 binaries and 161 binaries near each star's detection limit
+          (S/N 4-10 by construction; docs/detection.md, 2026-12-24 evening): singles flagged 3 (0.29 per
+          cent) at 1e-2, 1 at 5e-3 to 1e-3, 0 at 3e-4; near-limit binaries found 51, 47, 36, 29 per cent
+          at 1e-2, 5e-3, 1e-3, 3e-4.  The default 1e-2 is the threshold with at most 0.3 per cent of singles
+          flagged and the best completeness.  The real KIC 9651065 has 1e-10.
       null_draws:
         type: integer
         minimum: 10
