@@ -317,6 +317,27 @@ def from_eccentricity_coordinates(u, pair):
     return out
 
 
+@numba.njit(cache=True)
+def _propose_ecc(x, step, ecc_step, use, i, j, out):
+    """``out = x + step``, except for the chains in ``use``: ``x`` moved by ``ecc_step`` in the coordinates of
+    :func:`to_eccentricity_coordinates` and mapped back (NaN where e < 0).  One compiled loop: the
+    sampler calls it every step."""
+    for c in range(x.shape[0]):
+        if not use[c]:
+            for k in range(x.shape[1]):
+                out[c, k] = x[c, k] + step[c, k]
+            continue
+        for k in range(x.shape[1]):
+            out[c, k] = x[c, k] + ecc_step[c, k]
+        e = x[c, i] * x[c, i] + x[c, j] * x[c, j] + ecc_step[c, i]
+        w = np.arctan2(x[c, j], x[c, i]) + ecc_step[c, j]
+        if e >= 0.0:
+            r = np.sqrt(e)
+            out[c, i], out[c, j] = r * np.cos(w), r * np.sin(w)
+        else:
+            out[c, i], out[c, j] = np.nan, np.nan
+
+
 def _run(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixture=None, archive=None,
          de_fraction=0.0, periodic=None, ecc=None, ecc_cov=None, ecc_fraction=0.0):
     """:func:`metropolis_hastings`, plus the acceptance of each kind of move: {"gaussian", "de", "ecc": rate}."""
@@ -351,12 +372,13 @@ def _run(log_prob, x0, proposal_cov, n_steps, rng, lp0=None, blobs0=None, mixtur
         if mixture is not None:
             ecc_steps *= rng.choice(scales, size=(n_steps, n_chains, 1), p=probs / probs.sum())
     took = np.zeros((n_steps, n_chains), dtype=bool)
+    any_ecc = use_ecc.any(axis=1)
     for i in range(n_steps):
-        proposal = x + steps[i]
-        m = use_ecc[i]
-        if m.any():  # a Gaussian step in (e, varpi, the others): follows an arc of constant e
-            proposal[m] = from_eccentricity_coordinates(to_eccentricity_coordinates(x[m], ecc) + ecc_steps[i, m],
-                                                        ecc)
+        if any_ecc[i]:  # a Gaussian step in (e, varpi, the others) for some chains: follows an arc of constant e
+            proposal = np.empty_like(x)
+            _propose_ecc(x, steps[i], ecc_steps[i], use_ecc[i], ecc[0], ecc[1], proposal)
+        else:
+            proposal = x + steps[i]
         lp_new, blob_new = _call(log_prob, proposal)
         # Accept with probability min(1, p_new / p_old); NaN counts as rejection.
         take = log_u[i] < lp_new - lp
