@@ -44,9 +44,9 @@ from phasemod.photometry.frequencies import nonlinear_fit, sinusoids
 from phasemod.timedelays.adaptive import fitted_partners
 from phasemod.timedelays.hound import find_modes, partners_and_sidelobes, target_time_delays
 from phasemod.timedelays.segments import (
+    delay_table,
     make_segments,
     measure_time_delays,
-    segment_means,
     weighted_mean_delay,
     wrap_phase,
 )
@@ -234,30 +234,7 @@ def tied_time_delays(time, flux, freqs, reference_phases, ties, segment_length, 
         phase[i] = np.arctan2(-b, a)
         phase_err[i] = np.sqrt((b * b * var_a + a * a * var_b - 2 * a * b * cov_ab) / amp[i] ** 4)
     dphi = np.where(np.isfinite(phase), wrap_phase(phase - np.asarray(reference_phases, dtype=float)), np.nan)
-    good = np.isfinite(dphi)
-    for j in range(m):
-        dphi[good[:, j], j] = np.unwrap(dphi[good[:, j], j])
-    tau = -dphi / (2.0 * np.pi * freqs) * DAY
-    tau_err = phase_err / (2.0 * np.pi * freqs) * DAY
-    mean_tau, mean_err = weighted_mean_delay(tau, tau_err, axis=1)
-    mids = segment_means(time, segments)
-    spread = np.sqrt(np.maximum(segment_means((time - t_ref) ** 2, segments) - (mids - t_ref) ** 2, 0.0))
-    blocks = m + 1
-    table = pd.DataFrame({
-        "mode": np.repeat(np.array([str(j) for j in range(m)] + ["mean"], dtype=object), n_seg),
-        "frequency": np.repeat(np.concatenate([freqs, [np.nan]]), n_seg),
-        "time": np.tile(mids, blocks),
-        "segment_start": np.tile(np.array([s.start for s in segments], dtype=float), blocks),
-        "segment_end": np.tile(np.array([s.end for s in segments], dtype=float), blocks),
-        "n_points": np.tile(np.array([s.n_points for s in segments], dtype=np.int64), blocks),
-        "time_rms": np.tile(spread, blocks),
-        "tau": np.concatenate([tau.T.ravel(), mean_tau]),
-        "tau_err": np.concatenate([tau_err.T.ravel(), mean_err]),
-        "amplitude": np.concatenate([amp.T.ravel(), np.full(n_seg, np.nan)]),
-    })
-    table = table[np.isfinite(table["tau"].to_numpy())].reset_index(drop=True)
-    table.attrs.update(t_ref=float(t_ref), segment_length=float(segment_length))
-    return table
+    return delay_table(time, segments, freqs, dphi, phase_err, amp, t_ref, segment_length)
 
 
 def joint_time_delays(time, flux, sector, config=None, max_cycle_error: float = 0.1, min_margin: float = 10.0,

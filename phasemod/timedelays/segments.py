@@ -35,6 +35,7 @@ __all__ = [
     "weighted_mean_delay",
     "recompute_mean_delays",
     "measure_time_delays",
+    "delay_table",
     "trig_columns",
     "segment_means",
     "fit_segments",
@@ -427,20 +428,50 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
     n_seg, m = len(segments), freqs.size
     extra = np.atleast_1d(np.asarray(extra_freqs, dtype=float))
     fitted = np.concatenate([freqs, extra])
-    mids = segment_means(time, segments)
-    # rms of the time stamps per segment, about their mean (relative to t_ref: no cancellation worth the name)
-    spread = np.sqrt(np.maximum(segment_means((time - t_ref) ** 2, segments) - (mids - t_ref) ** 2, 0.0))
     cols = trig_columns(time, fitted, t_ref, columns) if columns is not None else None
     a, ph, ph_err = fit_segments(time, flux, segments, fitted, t_ref, cols)
     amp, dphi_err = a[:, :m], ph_err[:, :m]
     dphi = np.where(np.isfinite(ph[:, :m]), wrap_phase(ph[:, :m] - reference_phases), np.nan)
+    return delay_table(time, segments, freqs, dphi, dphi_err, amp, t_ref, segment_length)
+
+
+def delay_table(time, segments, freqs, dphi, dphi_err, amp, t_ref, segment_length) -> pd.DataFrame:
+    """The long time-delay table of :func:`measure_time_delays` from per-segment phase shifts.
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        The light curve's time stamps [d] (the segments index them).
+    segments : list of Segment
+    freqs : numpy.ndarray
+        Mode frequencies [c/d], shape (m,).
+    dphi, dphi_err : numpy.ndarray
+        Phase shift against the reference phases, wrapped to (-pi, pi], and its error [rad],
+        shape (n_segments, m); NaN where a segment gave no phase.
+    amp : numpy.ndarray
+        Amplitude [mmag] per segment and mode.
+    t_ref : float
+        Phase reference time [d].
+    segment_length : float
+        Delta t [d].
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`measure_time_delays`.
+    """
+    n_seg, m = len(segments), freqs.size
     # Unwrap along time so that delays growing past half a pulsation cycle stay continuous.
+    dphi = np.array(dphi, dtype=float)
     good = np.isfinite(dphi)
     for j in range(m):
         dphi[good[:, j], j] = np.unwrap(dphi[good[:, j], j])
     tau = -dphi / (TWO_PI * freqs) * DAY
     tau_err = dphi_err / (TWO_PI * freqs) * DAY
     mean_tau, mean_err = weighted_mean_delay(tau, tau_err, axis=1)
+    mids = segment_means(time, segments)
+    # rms of the time stamps per segment, about their mean (relative to t_ref: no cancellation worth the name)
+    spread = np.sqrt(np.maximum(segment_means((time - t_ref) ** 2, segments) - (mids - t_ref) ** 2, 0.0))
 
     # one block of rows per mode, then the mean (built at once: the table a concat of one frame per mode gave)
     blocks = m + 1
@@ -457,6 +488,6 @@ def measure_time_delays(time, flux, freqs, segment_length=TIMEDELAYS["segment_le
         "amplitude": np.concatenate([amp.T.ravel(), np.full(n_seg, np.nan)]),
     })
     table = table[np.isfinite(table["tau"].to_numpy())].reset_index(drop=True)
-    table.attrs["t_ref"] = t_ref
+    table.attrs["t_ref"] = float(t_ref)
     table.attrs["segment_length"] = float(segment_length)
     return table
