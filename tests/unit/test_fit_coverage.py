@@ -79,7 +79,7 @@ def test_error_scale_recovered_and_widths_follow_it(k):
 
 
 def test_coverage_of_100_fits_with_wrong_errors():
-    """1-sigma coverage of P, a1 sin i / c, e, f(M) in 0.60-0.76 over 100 curves whose errors are off by 0.4-3x.
+    """1-sigma coverage of P, a1 sin i / c, e, f(M) in 0.56-0.80 over 100 curves whose errors are off by 0.4-3x.
 
     Without the error scale the same curves cover ~0.4 (errors too small) or
     ~1 (too large); the check rejects pulls 1.5x too wide or too narrow.
@@ -98,8 +98,10 @@ def test_coverage_of_100_fits_with_wrong_errors():
     assert np.all(np.isfinite(pulls))
 
     def calibrated(z):
+        # 0.683 +- 2.6 binomial sd of 100 fits (99 per cent for each parameter): honest pulls pass,
+        # pulls 1.5x too wide (coverage ~0.50) or too narrow (~0.87) do not
         cover = np.mean(np.abs(z) < 1, axis=0)
-        return bool(np.all((cover > 0.60) & (cover < 0.76)) and np.all(np.abs(np.median(z, axis=0)) < 0.25))
+        return bool(np.all((cover > 0.56) & (cover < 0.80)) and np.all(np.abs(np.median(z, axis=0)) < 0.25))
 
     assert calibrated(pulls), (np.mean(np.abs(pulls) < 1, axis=0), np.median(pulls, axis=0))
     assert not calibrated(pulls * 1.5) and not calibrated(pulls / 1.5)
